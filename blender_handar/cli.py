@@ -16,6 +16,7 @@ from .errors import HandARError
 
 # name -> (module, one-line help). Order is the order shown by --help.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("demo", "run the end-to-end demo on the sample data kept in the repository"),
     "calibrate": ("calibrate", "calibrate one camera or a stereo pair from chessboard or ChArUco images"),
     "sources": ("sources", "probe a frame source (cameras, videos, image globs, a session) and show what it yields"),
 }
