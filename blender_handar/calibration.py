@@ -173,11 +173,17 @@ def _read_mat(fs, *names):
 
 def _read_size(fs, path) -> tuple[int, int]:
     m = _read_mat(fs, "image_size", "imageSize")
-    if m is not None and m.size >= 2:
-        return int(round(m.ravel()[0])), int(round(m.ravel()[1]))
-    w, h = fs.getNode("image_width"), fs.getNode("image_height")
-    if not w.empty() and not h.empty():
-        return int(w.real()), int(h.real())
+    size = None
+    if m is not None and m.size >= 2 and np.all(np.isfinite(m.ravel()[:2])):
+        size = int(round(m.ravel()[0])), int(round(m.ravel()[1]))
+    else:
+        w, h = fs.getNode("image_width"), fs.getNode("image_height")
+        if not w.empty() and not h.empty():
+            size = int(w.real()), int(h.real())
+    if size is not None:
+        if size[0] <= 0 or size[1] <= 0:
+            raise HandARError(f"{path}: image_size must be two positive integers [width, height], got {list(size)}")
+        return size
     raise HandARError(f"{path}: calibration file has no image_size (1x2 [width, height])")
 
 
@@ -189,8 +195,9 @@ def load_calibration(path: str | os.PathLike) -> CameraCalibration | StereoCalib
         raise HandARError(f"calibration file not found: {path}")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error:
-        raise HandARError(f"{path}: not a readable OpenCV YAML/XML calibration file") from None
+    except (cv2.error, SystemError):  # a parse error surfaces as SystemError in the Python bindings
+        raise HandARError(f"{path}: not a readable OpenCV YAML/XML calibration file (corrupt or not "
+                          f"FileStorage format)") from None
     if not fs.isOpened():
         raise HandARError(f"{path}: not a readable OpenCV YAML/XML calibration file")
     try:
@@ -203,19 +210,26 @@ def load_calibration(path: str | os.PathLike) -> CameraCalibration | StereoCalib
                 raise HandARError(f"{path}: stereo calibration lacks {', '.join(missing)}")
             extra = {k: _read_mat(fs, k) for k in ("E", "F", "R1", "R2", "P1", "P2", "Q")}
             rms = _read_mat(fs, "rms")
-            cal = StereoCalibration(K1=K1, image_size=_read_size(fs, path),
-                                    rms=None if rms is None else float(rms.ravel()[0]), **mats, **extra)
-            _check_matrix(path, "K1", cal.K1, (3, 3))
-            _check_matrix(path, "K2", cal.K2, (3, 3))
-            return cal
+            _check_matrix(path, "K1", K1, (3, 3))
+            _check_matrix(path, "K2", mats["K2"], (3, 3))
+            _check_matrix(path, "R", mats["R"], (3, 3))
+            _check_matrix(path, "T", mats["T"].reshape(-1, 1) if mats["T"].size == 3 else mats["T"], (3, 1))
+            mats["D1"] = _check_dist(path, "D1", mats["D1"])
+            mats["D2"] = _check_dist(path, "D2", mats["D2"])
+            for k, shape in (("E", (3, 3)), ("F", (3, 3)), ("R1", (3, 3)), ("R2", (3, 3)), ("P1", (3, 4)),
+                             ("P2", (3, 4)), ("Q", (4, 4))):
+                if extra[k] is not None:
+                    _check_matrix(path, k, extra[k], shape)
+            return StereoCalibration(K1=K1, image_size=_read_size(fs, path),
+                                     rms=None if rms is None else float(rms.ravel()[0]), **mats, **extra)
         K = _read_mat(fs, "K", "camera_matrix", "cameraMatrix")
         if K is None:
             raise HandARError(f"{path}: no camera matrix (K, or K1/K2 for a stereo pair) in calibration file")
         _check_matrix(path, "K", K, (3, 3))
         D = _read_mat(fs, "D", "distortion_coefficients", "dist_coeffs", "distCoeffs")
         rms = _read_mat(fs, "rms", "avg_reprojection_error")
-        return CameraCalibration(K, np.zeros((1, 5)) if D is None else D.reshape(1, -1), _read_size(fs, path),
-                                 None if rms is None else float(rms.ravel()[0]))
+        return CameraCalibration(K, np.zeros((1, 5)) if D is None else _check_dist(path, "D", D),
+                                 _read_size(fs, path), None if rms is None else float(rms.ravel()[0]))
     finally:
         fs.release()
 
@@ -230,3 +244,11 @@ def load_stereo(path: str | os.PathLike) -> StereoCalibration:
 def _check_matrix(path, name, m, shape):
     if m.shape != shape or not np.all(np.isfinite(m)):
         raise HandARError(f"{path}: {name} must be a finite {shape[0]}x{shape[1]} matrix")
+
+
+def _check_dist(path, name, d):
+    d = np.asarray(d, np.float64).reshape(1, -1)
+    if d.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
+        raise HandARError(f"{path}: {name} must hold 4, 5, 8, 12 or 14 finite distortion coefficients "
+                          f"(has {d.size})")
+    return d
