@@ -1,0 +1,216 @@
+"""HandDetector: skin segmentation -> candidate blobs -> hand-shape scoring -> features -> posture.
+
+Everything runs on a copy reduced to ``work_width`` pixels wide (LUT back-projection, morphology, distance
+transforms) and results are mapped back to the caller's resolution.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from . import posture as _posture
+from .faces import detect_faces
+from .features import Hand, analyse_mask
+from .skin import SkinModel, shifted_ycc, to_bgr8
+
+
+class HandDetector:
+    """Finds up to ``max_hands`` hands, largest first. Holds an adaptive skin model: on a sequence, call
+    :meth:`detect` on every frame and the person's skin colour (from the face and from the palms found) is
+    re-learnt with exponential forgetting; a single image works on its own too."""
+
+    def __init__(self, work_width: int = 256, max_hands: int = 2, use_faces: bool = True, adapt: bool = True,
+                 face_interval: int = 10, threshold: int = 60, skin_model: SkinModel | None = None,
+                 min_area_frac: float = 0.004):
+        self.work_width = int(work_width)
+        self.max_hands = int(max_hands)
+        self.use_faces = use_faces
+        self.adapt = adapt
+        self.face_interval = max(1, int(face_interval))
+        self.threshold = int(threshold)
+        self.skin = skin_model or SkinModel()
+        self.min_area_frac = float(min_area_frac)
+        self._frame = 0
+        self._faces_small: list = []
+        self.last_faces: list = []     # face boxes (full resolution) of the last detect()
+        self.last_candidates: list = []  # (Hand at work res, score, reason) for debugging
+
+    def reset(self) -> None:
+        self.skin.reset()
+        self._frame = 0
+        self._faces_small = []
+
+    # ---------------------------------------------------------------------------------------------------------
+    def _prepare(self, image):
+        bgr = to_bgr8(image)
+        h, w = bgr.shape[:2]
+        s = min(1.0, self.work_width / float(max(w, 1)))
+        if s < 1.0:
+            sw, sh = max(1, int(round(w * s))), max(1, int(round(h * s)))
+            small = cv2.resize(bgr, (sw, sh), interpolation=cv2.INTER_AREA)
+        else:
+            small = bgr
+        return bgr, small, s
+
+    def _faces(self, small: np.ndarray, single: bool) -> list:
+        if not self.use_faces or min(small.shape[:2]) < 24:
+            return []
+        if single or self._frame % self.face_interval == 0:
+            self._faces_small = detect_faces(small, work_width=small.shape[1], min_size_frac=0.08)
+        return self._faces_small
+
+    def probability(self, image, faces_small=None) -> tuple:
+        """(skin probability uint8 at work resolution, small BGR, scale, faces at work resolution)."""
+        bgr, small, s = self._prepare(image)
+        ycc = shifted_ycc(small)
+        faces = self._faces(small, single=True) if faces_small is None else faces_small
+        if faces and self.adapt:
+            fm = np.zeros(small.shape[:2], np.uint8)
+            for (x, y, w, h) in faces[:1]:
+                cv2.ellipse(fm, (x + w // 2, y + int(h * 0.55)), (int(w * 0.3), int(h * 0.35)), 0, 0, 360, 255, -1)
+            p0 = self.skin.probability(small, ycc)
+            fm[p0 < 40] = 0  # eyes, glasses, beard
+            self.skin.learn_person(ycc, fm, weight=1.0 if self.skin.person is None else 0.3)
+        p = self.skin.probability(small, ycc)
+        return p, small, s, faces
+
+    def _mask_from_prob(self, p: np.ndarray) -> np.ndarray:
+        p = cv2.GaussianBlur(p, (3, 3), 0)
+        m = (p >= self.threshold).astype(np.uint8)
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+        return m
+
+    def segment(self, image) -> np.ndarray:
+        """uint8 0/255 skin / hand-candidate mask at the image's full resolution."""
+        bgr = to_bgr8(image)
+        h, w = bgr.shape[:2]
+        if h == 0 or w == 0:
+            return np.zeros((h, w), np.uint8)
+        p, small, s, faces = self.probability(bgr)
+        m = self._mask_from_prob(p)
+        return self._upsample(m, (w, h))
+
+    @staticmethod
+    def _upsample(m01: np.ndarray, size) -> np.ndarray:
+        w, h = size
+        if m01.shape[1] == w and m01.shape[0] == h:
+            return (m01 > 0).astype(np.uint8) * 255
+        up = cv2.resize((m01 > 0).astype(np.uint8) * 255, (w, h), interpolation=cv2.INTER_LINEAR)
+        return np.where(up >= 128, 255, 0).astype(np.uint8)
+
+    # ---------------------------------------------------------------------------------------------------------
+    def _score(self, hand: Hand, img_wh, face_boxes) -> tuple[float, str]:
+        """Hand-likeness in 0..1 with the reason for a rejection (explainable)."""
+        iw, ih = img_wh
+        x, y, w, h = hand.bbox
+        r = hand.palm_radius
+        if r < max(2.0, 0.012 * iw):
+            return 0.0, "too small"
+        sides = int(x <= 1) + int(y <= 1) + int(x + w >= iw - 1) + int(y + h >= ih - 1)
+        if sides >= 3:
+            return 0.0, "touches 3+ borders (wall)"
+        if w * h > 0.6 * iw * ih:
+            return 0.0, "frame-sized (wall)"
+        if r > 0.35 * min(iw, ih):
+            return 0.0, "too wide for a hand"
+        cx, cy = hand.palm_center
+        for (fx, fy, fw, fh) in face_boxes:
+            if fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.1 * fh <= cy <= fy + 1.2 * fh:
+                return 0.0, "face"
+        ar = hand.details.get("area_ratio", 2.0)
+        score = 1.0
+        if ar > 5.0:
+            score *= 5.0 / ar
+        if hand.extended_fingers == 0 and ar > 3.0:
+            score *= 0.7
+        score *= 1.0 if sides <= 1 else 0.8
+        return float(score), "ok"
+
+    def _hands_from_small_mask(self, m01: np.ndarray, s: float, faces_small: list, full_wh) -> list[Hand]:
+        H, W = m01.shape
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+        min_area = max(12, self.min_area_frac * H * W)
+        cands = []
+        self.last_candidates = []
+        order = np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if n > 1 else []
+        for j in list(order)[:8]:
+            x, y, w, h, a = stats[j]
+            if a < min_area:
+                break
+            x0, y0 = max(0, x - 2), max(0, y - 2)
+            x1, y1 = min(W, x + w + 2), min(H, y + h + 2)
+            crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
+            hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H))
+            if hand is None:
+                continue
+            score, why = self._score(hand, (W, H), faces_small)
+            hand.score = score
+            self.last_candidates.append((hand, score, why))
+            if score <= 0.3:
+                continue
+            _posture.apply(hand)
+            cands.append(hand)
+        cands.sort(key=lambda hd: -hd.area)
+        out = cands[: self.max_hands]
+        return [hd.scaled(1.0 / s) if s != 1.0 else hd for hd in out]
+
+    def detect(self, image) -> list[Hand]:
+        """Hands in a BGR/gray image (8/16-bit), largest first, at most ``max_hands``, faces rejected."""
+        bgr = to_bgr8(image)
+        h, w = bgr.shape[:2]
+        if h < 8 or w < 8:
+            return []
+        p, small, s, faces = self.probability(bgr)
+        m = self._mask_from_prob(p)
+        for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
+            cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
+        hands = self._hands_from_small_mask(m, s, faces, (w, h))
+        self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
+        if self.adapt and hands:
+            self._learn_from_palm(small, hands[0], s)
+        self._frame += 1
+        return hands
+
+    def _learn_from_palm(self, small: np.ndarray, hand: Hand, s: float) -> None:
+        if hand.confidence < 0.5:
+            return
+        ycc = shifted_ycc(small)
+        dm = np.zeros(small.shape[:2], np.uint8)
+        cx, cy = hand.palm_center
+        cv2.circle(dm, (int(cx * s), int(cy * s)), max(1, int(0.7 * hand.palm_radius * s)), 255, -1)
+        self.skin.learn_person(ycc, dm, weight=0.15)
+
+    def hands_from_mask(self, mask, image_bgr=None) -> list[Hand]:
+        """Features and posture from a binary mask (non-zero = hand) at the image's resolution, e.g. a skin mask
+        already gated by depth. With ``image_bgr``, blobs on detected faces are rejected."""
+        m = np.asarray(mask)
+        if m.ndim == 3:
+            m = m.max(axis=2)
+        h, w = m.shape[:2]
+        if h < 8 or w < 8:
+            return []
+        s = min(1.0, self.work_width / float(w))
+        m8 = (m > 0).astype(np.uint8) * 255
+        if s < 1.0:
+            m8 = cv2.resize(m8, (max(1, int(round(w * s))), max(1, int(round(h * s)))), interpolation=cv2.INTER_AREA)
+        m01 = (m8 >= 128).astype(np.uint8)
+        faces = []
+        if image_bgr is not None and self.use_faces:
+            _, small, _ = self._prepare(image_bgr)
+            if small.shape[:2] == m01.shape:
+                faces = detect_faces(small, work_width=small.shape[1], min_size_frac=0.08)
+        return self._hands_from_small_mask(m01, s, faces, (w, h))
+
+
+def hand_mask(hands: list[Hand], size) -> np.ndarray:
+    """uint8 0/255 mask of the reported hands (their forearm-cut contours) at ``size`` = (w, h)."""
+    w, h = size
+    out = np.zeros((h, w), np.uint8)
+    if hands:
+        cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2) for hd in hands], -1, 255, -1)
+    return out

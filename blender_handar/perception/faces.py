@@ -1,0 +1,43 @@
+"""Face detection (OpenCV's bundled Haar cascade) for rejecting faces and learning a person's skin colour."""
+
+from __future__ import annotations
+
+import os
+
+import cv2
+import numpy as np
+
+_CASCADES: dict = {}
+
+
+def _cascade(name: str = "haarcascade_frontalface_default.xml"):
+    c = _CASCADES.get(name)
+    if c is None:
+        path = os.path.join(cv2.data.haarcascades, name)
+        c = cv2.CascadeClassifier(path)
+        if c.empty():  # pragma: no cover - broken OpenCV install
+            c = None
+        _CASCADES[name] = c
+    return c
+
+
+def detect_faces(image: np.ndarray, work_width: int = 320, min_size_frac: float = 0.07) -> list[tuple]:
+    """Frontal faces as (x, y, w, h) boxes in ``image`` pixels, largest first. Runs on a ``work_width`` wide gray copy.
+
+    Accepts BGR or gray, any depth already converted to 8-bit by the caller."""
+    cas = _cascade()
+    if cas is None or image is None or image.size == 0:
+        return []
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    h, w = gray.shape[:2]
+    if min(h, w) < 24:
+        return []
+    s = min(1.0, work_width / float(w))
+    small = cv2.resize(gray, (max(1, int(round(w * s))), max(1, int(round(h * s)))), interpolation=cv2.INTER_AREA) \
+        if s < 1.0 else gray
+    small = cv2.equalizeHist(small)
+    ms = max(20, int(min_size_frac * small.shape[1]))
+    faces = cas.detectMultiScale(small, scaleFactor=1.15, minNeighbors=5, minSize=(ms, ms))
+    out = [tuple(int(round(v / s)) for v in f) for f in (faces if len(faces) else [])]
+    out.sort(key=lambda b: -b[2] * b[3])
+    return out

@@ -1,0 +1,331 @@
+"""Hand features from a binary mask of one hand: palm circle, wrist direction, forearm cut, fingers (tips, count,
+thumb), valleys, handedness. Pure OpenCV/numpy; works at any resolution (the detector calls it on a reduced copy
+and scales the results back).
+
+Method (all lengths relative to the palm radius r, the largest inscribed circle from the distance transform):
+
+1. Palm centre c and radius r = the distance-transform maximum (image borders count as "inside", so a hand cut
+   by the border keeps its palm circle).
+2. Wrist direction w: towards the blob's pixels on the image border (the arm enters from there), else towards the
+   widest protrusion (the forearm), else down. Pixels further than ``WRIST_CUT`` r along w are the forearm: cut.
+3. Fingers: the hand minus the disc of radius ``RING`` r leaves one component per finger or per group of touching
+   fingers (plus small bumps). A component is extended when its far end lies at least ``TIP_MIN`` r from c; a group
+   of touching fingers counts ``round(width / FINGER_WIDTH r)`` fingers — so an open hand with the fingers held
+   together still counts as four or five by the width it spans.
+4. Thumb: the outermost extended finger when it stands apart from the others by angle (or lies far to the side of
+   the hand axis); handedness follows from the thumb's side, assuming the palm faces the camera.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+RING = 1.45          # palm disc removed before looking for fingers (in palm radii)
+TIP_MIN = 2.05       # a finger's far end is at least this far from the palm centre
+WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
+FINGER_WIDTH = 0.55  # one finger's width in palm radii (touching fingers count by width)
+MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
+
+
+@dataclass
+class Hand:
+    """One detected hand. Coordinates are pixels (u right, v down) of the image passed to the detector."""
+    contour: np.ndarray
+    bbox: tuple
+    area: float
+    palm_center: tuple
+    palm_radius: float
+    fingertips: list = field(default_factory=list)
+    fingertip_names: list = field(default_factory=list)   # 'thumb' / 'finger' / 'fingers' per tip
+    thumb_index: int | None = None
+    valleys: list = field(default_factory=list)
+    extended_fingers: int = 0
+    posture: str = "other"
+    confidence: float = 0.0
+    handedness: str = "unknown"
+    direction: tuple = (0.0, -1.0)        # unit vector wrist -> fingers
+    wrist: tuple | None = None             # point on the wrist cut line
+    score: float = 0.0                     # hand-likeness of the blob (detector's candidate score)
+    details: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        r = lambda v: round(float(v), 2)  # noqa: E731
+        return {
+            "posture": self.posture,
+            "extended_fingers": int(self.extended_fingers),
+            "confidence": round(float(self.confidence), 3),
+            "bbox": [int(v) for v in self.bbox],
+            "palm_center": [r(self.palm_center[0]), r(self.palm_center[1])],
+            "palm_radius": r(self.palm_radius),
+            "fingertips": [[r(u), r(v)] for (u, v) in self.fingertips],
+            "handedness": self.handedness,
+            "thumb_index": self.thumb_index,
+            "direction": [round(float(self.direction[0]), 4), round(float(self.direction[1]), 4)],
+            "valleys": [[r(u), r(v)] for (u, v) in self.valleys],
+            "area": r(self.area),
+        }
+
+    def scaled(self, s: float) -> "Hand":
+        """A copy with all image coordinates multiplied by ``s`` (work resolution -> full resolution)."""
+        sc = lambda p: (p[0] * s, p[1] * s)  # noqa: E731
+        x, y, w, h = self.bbox
+        return Hand(
+            contour=np.round(self.contour.astype(np.float64) * s).astype(np.int32),
+            bbox=(int(round(x * s)), int(round(y * s)), int(round(w * s)), int(round(h * s))),
+            area=self.area * s * s, palm_center=sc(self.palm_center), palm_radius=self.palm_radius * s,
+            fingertips=[sc(p) for p in self.fingertips], fingertip_names=list(self.fingertip_names),
+            thumb_index=self.thumb_index, valleys=[sc(p) for p in self.valleys],
+            extended_fingers=self.extended_fingers, posture=self.posture, confidence=self.confidence,
+            handedness=self.handedness, direction=self.direction,
+            wrist=None if self.wrist is None else sc(self.wrist), score=self.score, details=dict(self.details))
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, np.float64)
+    n = float(np.hypot(v[0], v[1]))
+    return v / n if n > 1e-9 else np.array([0.0, 1.0])
+
+
+def _ang(a, b) -> float:
+    """Signed angle from a to b (radians, image coords)."""
+    return math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+
+
+def _runs(line: np.ndarray) -> list:
+    """(start, end) index pairs of the True runs of a 1-D array."""
+    v = np.concatenate([[0], (np.asarray(line) > 0).astype(np.int8), [0]])
+    d = np.diff(v)
+    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]))
+
+
+def _circular_runs(on: np.ndarray) -> list:
+    """Runs of True in a circular 1-D array as (start, length)."""
+    n = len(on)
+    if on.all():
+        return [(0, n)]
+    if not on.any():
+        return []
+    k = int(np.argmin(on))  # rotate so that index 0 is False
+    rot = np.roll(on, -k)
+    return [((a + k) % n, b - a) for a, b in _runs(rot)]
+
+
+def _arc_fingers(lab: np.ndarray, j: int, c: np.ndarray, r: float, rho: float, fw: float) -> tuple[int, list]:
+    """Fingers of component ``j`` crossing the circle of radius ``rho``: one per arc, or more by its width."""
+    n = max(48, int(2 * math.pi * rho))
+    th = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    x = np.round(c[0] + rho * np.cos(th)).astype(int)
+    y = np.round(c[1] + rho * np.sin(th)).astype(int)
+    H, W = lab.shape
+    ok = (x >= 0) & (y >= 0) & (x < W) & (y < H)
+    on = np.zeros(n, bool)
+    on[ok] = lab[y[ok], x[ok]] == j
+    total, arcs = 0, []
+    step = 2 * math.pi * rho / n
+    for a, ln in _circular_runs(on):
+        width = ln * step
+        if width < 0.18 * r:
+            continue
+        k = int(np.clip(np.floor(width / fw + 0.35), 1, 4))
+        total += k
+        arcs.append((a, ln, k, width))
+    return total, arcs
+
+
+def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | None:
+    """Features of the single hand in ``mask`` (non-zero = hand; the largest component is used).
+
+    ``mask`` may be a crop of a larger image: ``offset`` (x0, y0) is its position and ``image_size`` (w, h) the
+    size of the whole image, so that only the true image borders count as the place the arm enters."""
+    m = (np.asarray(mask) > 0).astype(np.uint8)
+    if m.ndim != 2 or m.shape[0] < 3 or m.shape[1] < 3 or not m.any():
+        return None
+    H, W = m.shape
+    ox, oy = offset
+    iw, ih = image_size if image_size is not None else (W, H)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n > 2:
+        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        m = (lab == k).astype(np.uint8)
+    # fill holes
+    cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return None
+    cnt = max(cs, key=cv2.contourArea)
+    m = np.zeros_like(m)
+    cv2.drawContours(m, [cnt], -1, 1, -1)
+    area0 = float(m.sum())
+    if area0 < 20:
+        return None
+
+    dt = cv2.distanceTransform(m, cv2.DIST_L2, 3)
+    _, r, _, cmax = cv2.minMaxLoc(dt)
+    r = float(r)
+    if r < 1.5:
+        return None
+    c = np.array(cmax, np.float64)
+
+    ys, xs = np.nonzero(m)
+    pts = np.stack([xs, ys], 1).astype(np.float64)
+
+    # 2. wrist direction: the longest run of hand pixels along a true image border (the arm enters there)
+    # (the widest single run within a thin band along each true border: one wide run is the wrist or forearm,
+    # fingers cut by a border give several thin runs)
+    wdir = None
+    band = max(2, int(round(0.2 * r)))
+    best_run = None
+    sides = []
+    if oy <= band:
+        sides += [(m[i, :], (lambda i: lambda t: (t, float(i)))(i)) for i in range(0, min(H, band - oy + 1))]
+    if oy + H >= ih - band:
+        sides += [(m[i, :], (lambda i: lambda t: (t, float(i)))(i)) for i in range(max(0, ih - 1 - band - oy), H)]
+    if ox <= band:
+        sides += [(m[:, i], (lambda i: lambda t: (float(i), t))(i)) for i in range(0, min(W, band - ox + 1))]
+    if ox + W >= iw - band:
+        sides += [(m[:, i], (lambda i: lambda t: (float(i), t))(i)) for i in range(max(0, iw - 1 - band - ox), W)]
+    for line, to_xy in sides:
+        for a_, b_ in _runs(line):
+            if best_run is None or b_ - a_ > best_run[0]:
+                best_run = (b_ - a_, np.array(to_xy(0.5 * (a_ + b_ - 1))))
+    if best_run is not None and best_run[0] >= 0.7 * r and np.hypot(*(best_run[1] - c)) > 0.5 * r:
+        wdir = _unit(best_run[1] - c)
+    ys, xs = np.nonzero(m)
+    pts = np.stack([xs, ys], 1).astype(np.float64)
+    rel = pts - c
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    if wdir is None:
+        # widest protrusion beyond the ring = forearm, if it is wide
+        out = dist > RING * r
+        best = None
+        if out.any():
+            pm = np.zeros_like(m)
+            pm[ys[out], xs[out]] = 1
+            k, lab2, st2, cen2 = cv2.connectedComponentsWithStats(pm, connectivity=8)
+            for j in range(1, k):
+                a = st2[j, cv2.CC_STAT_AREA]
+                sel = lab2[ys, xs] == j
+                far = dist[sel].max()
+                width = a / max(far - RING * r, 1.0)
+                if width > 1.15 * r and far > 2.0 * r and (best is None or a > best[0]):
+                    best = (a, cen2[j])
+        wdir = _unit(best[1] - c) if best is not None else np.array([0.0, 1.0])
+    fdir = -wdir
+
+    # cut the forearm
+    along = rel @ wdir
+    keep = along <= WRIST_CUT * r
+    hand_m = np.zeros_like(m)
+    hand_m[ys[keep], xs[keep]] = 1
+    k, lab3, st3, _ = cv2.connectedComponentsWithStats(hand_m, connectivity=8)
+    if k > 2:
+        cl = lab3[int(c[1]), int(c[0])]
+        if cl == 0:
+            cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
+        hand_m = (lab3 == cl).astype(np.uint8)
+    ys, xs = np.nonzero(hand_m)
+    pts = np.stack([xs, ys], 1).astype(np.float64)
+    rel = pts - c
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    wrist = c + wdir * WRIST_CUT * r
+
+    # 3. fingers
+    out = dist > RING * r
+    fingers = []  # (n, tip, dtip, width, angle, comp_pixels_idx)
+    if out.any():
+        pm = np.zeros_like(hand_m)
+        pm[ys[out], xs[out]] = 1
+        k, lab4, st4, _ = cv2.connectedComponentsWithStats(pm, connectivity=8)
+        labs = lab4[ys, xs]
+        for j in range(1, k):
+            a = float(st4[j, cv2.CC_STAT_AREA])
+            if a < MIN_COMPONENT * r * r:
+                continue
+            sel = np.nonzero(labs == j)[0]
+            dj = dist[sel]
+            i_tip = sel[int(np.argmax(dj))]
+            dtip = float(dist[i_tip])
+            if dtip < TIP_MIN * r:
+                continue
+            length = dtip - RING * r
+            width = a / max(length, 1.0)
+            nf = 0
+            for rho in np.linspace(RING * r + 0.15 * r, dtip - 0.25 * r, 5) if dtip - 0.25 * r > RING * r + 0.15 * r \
+                    else [RING * r + 0.1 * r]:
+                k_, _ = _arc_fingers(lab4, j, c, r, float(rho), FINGER_WIDTH * r)
+                nf = max(nf, k_)
+            nf = max(1, min(5, nf))
+            # is it the forearm after all? (wide, pointing along the wrist)
+            tipv = rel[i_tip]
+            if nf >= 2 and float(_unit(tipv) @ wdir) > 0.5:
+                continue
+            fingers.append({"n": nf, "tip": pts[i_tip], "dtip": dtip, "width": width, "idx": sel,
+                            "angle": _ang(fdir, tipv)})
+    # split groups of touching fingers into separate tips by angle
+    tips, names, angles = [], [], []
+    for f in sorted(fingers, key=lambda f: f["angle"]):
+        if f["n"] == 1:
+            tips.append(f["tip"]); names.append("finger"); angles.append(f["angle"])
+            continue
+        sel = f["idx"]
+        far = sel[dist[sel] > f["dtip"] - 0.8 * r]
+        a_ = np.array([_ang(fdir, rel[i]) for i in far[:: max(1, len(far) // 200)]])
+        far = far[:: max(1, len(far) // 200)]
+        lo, hi = float(a_.min()), float(a_.max())
+        edges = np.linspace(lo, hi + 1e-6, f["n"] + 1)
+        for q in range(f["n"]):
+            s = (a_ >= edges[q]) & (a_ < edges[q + 1])
+            if s.any():
+                i = far[s][int(np.argmax(dist[far[s]]))]
+                tips.append(pts[i]); names.append("fingers"); angles.append(_ang(fdir, rel[i]))
+            else:
+                tips.append(f["tip"]); names.append("fingers"); angles.append(f["angle"])
+    count = int(min(5, sum(f["n"] for f in fingers)))
+    tips, names, angles = tips[:5], names[:5], angles[:5]
+
+    # 4. thumb and handedness
+    thumb = None
+    if len(tips) >= 2:
+        order = np.argsort(angles)
+        a_sorted = np.array(angles)[order]
+        gaps = np.diff(a_sorted)
+        g_lo, g_hi = gaps[0], gaps[-1]
+        if max(g_lo, g_hi) > math.radians(28):
+            thumb = int(order[0] if g_lo > g_hi else order[-1])
+    elif len(tips) == 1 and abs(angles[0]) > math.radians(55):
+        thumb = 0
+    if thumb is not None:
+        names[thumb] = "thumb"
+    handed = "unknown"
+    if thumb is not None:
+        handed = "right" if angles[thumb] < 0 else "left"
+
+    # valleys: convexity defects deep enough and near the palm
+    valleys = []
+    cs, _ = cv2.findContours(hand_m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    cnt = max(cs, key=cv2.contourArea) if cs else cnt
+    if len(cnt) >= 5:
+        try:
+            hull = cv2.convexHull(cnt, returnPoints=False)
+            defects = cv2.convexityDefects(cnt, hull) if hull is not None and len(hull) > 3 else None
+        except cv2.error:
+            defects = None
+        if defects is not None:
+            for s_, e_, f_, dpt in defects[:, 0]:
+                p = cnt[f_, 0].astype(np.float64)
+                if dpt / 256.0 > 0.5 * r and np.hypot(*(p - c)) < 2.2 * r and float((p - c) @ wdir) < 0.5 * r:
+                    valleys.append(p)
+
+    off = np.array([ox, oy], np.float64)
+    x, y, w, h = cv2.boundingRect(cnt)
+    hand = Hand(contour=(cnt[:, 0, :] + np.array([ox, oy])).astype(np.int32), bbox=(x + ox, y + oy, w, h),
+                area=float(hand_m.sum()), palm_center=tuple(c + off), palm_radius=r,
+                fingertips=[tuple(t + off) for t in tips], fingertip_names=names, thumb_index=thumb,
+                valleys=[tuple(v + off) for v in valleys], extended_fingers=count, handedness=handed,
+                direction=(float(fdir[0]), float(fdir[1])), wrist=tuple(wrist + off))
+    hand.details = {"fingers": [(f["n"], round(f["dtip"] / r, 2), round(f["width"] / r, 2)) for f in fingers],
+                    "area_ratio": area0 / (math.pi * r * r), "mask": hand_m, "offset": (ox, oy)}
+    return hand

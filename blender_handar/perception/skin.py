@@ -1,0 +1,153 @@
+"""Skin-colour models and segmentation.
+
+The model is Bayesian in chroma: P(skin | Cr, Cb) from a skin likelihood S and a non-skin likelihood N, both 2-D
+histograms over (Cr, Cb) of YCrCb (128x128 bins, i.e. 2 levels per bin).
+
+* Lighting: chroma is taken relative to the image's own grey point (grey-world, the shift capped at
+  ``MAX_SHIFT`` so that a close-up full of skin is not "corrected" into grey). The bundled histograms were learnt
+  in the same shifted space (``tools/train_skin_model.py``).
+* S = generic learnt skin histogram (blended with a broad literature prior when it was trained), optionally mixed
+  with a *person* histogram learnt from the detected face or from the palm disc of tracked hands (HandyAR-style
+  re-learning, exponential forgetting across a sequence).
+* N = the bundled non-skin histogram mixed with *this image's* own colour histogram: colours that fill much of the
+  picture (walls, doors) are made less likely to be skin, colours that are skin-like and rare (the hand) stand out.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+BINS = 128
+MAX_SHIFT = 10.0
+DATA_DIR = os.path.join(os.path.dirname(__file__), "data")
+MODEL_PATH = os.path.join(DATA_DIR, "skin_hist.npz")
+
+
+def to_bgr8(image: np.ndarray) -> np.ndarray:
+    """Any OpenCV image (gray/BGR/BGRA, 8/16-bit/float) -> contiguous uint8 BGR."""
+    if image is None:
+        raise ValueError("no image")
+    img = np.asarray(image)
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    elif img.dtype in (np.float32, np.float64):
+        mx = float(img.max()) if img.size else 1.0
+        img = np.clip(img * (255.0 if mx <= 1.0 else 1.0), 0, 255).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        img = np.clip(img, 0, 255).astype(np.uint8)
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    elif img.ndim == 3 and img.shape[2] == 1:
+        img = cv2.cvtColor(img[:, :, 0], cv2.COLOR_GRAY2BGR)
+    elif img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    return np.ascontiguousarray(img)
+
+
+def literature_prior(bins: int = BINS) -> np.ndarray:
+    """Broad Gaussian skin prior (Chai & Ngan's box Cr 133-173, Cb 77-127 lies within ~2 sigma of its centre)."""
+    c = (np.arange(bins) + 0.5) * 256 / bins
+    cr, cb = np.meshgrid(c, c, indexing="ij")
+    g = np.exp(-0.5 * (((cr - 148) / 12.0) ** 2 + ((cb - 112) / 12.0) ** 2))
+    return (g / g.sum()).astype(np.float32)
+
+
+@lru_cache(maxsize=4)
+def load_model(path: str = MODEL_PATH) -> tuple:
+    """(skin, nonskin) float32 BINSxBINS likelihoods; falls back to the literature prior and a flat non-skin."""
+    if os.path.exists(path):
+        d = np.load(path)
+        s, n = d["skin"].astype(np.float32), d["nonskin"].astype(np.float32)
+        if s.shape == (BINS, BINS):
+            return s / s.sum(), n / n.sum()
+    s = literature_prior()
+    n = np.full((BINS, BINS), 1.0 / BINS ** 2, np.float32)
+    return s, n
+
+
+def grey_shift(ycc: np.ndarray) -> tuple[float, float]:
+    """Grey-world chroma shift (dCr, dCb) of an image, capped at MAX_SHIFT."""
+    sub = ycc[::4, ::4].reshape(-1, 3)
+    y = sub[:, 0]
+    keep = (y > 40) & (y < 245)
+    if keep.sum() < 16:
+        return 0.0, 0.0
+    cr = float(np.median(sub[keep, 1])) - 128.0
+    cb = float(np.median(sub[keep, 2])) - 128.0
+    return float(np.clip(cr, -MAX_SHIFT, MAX_SHIFT)), float(np.clip(cb, -MAX_SHIFT, MAX_SHIFT))
+
+
+def shifted_ycc(bgr: np.ndarray) -> np.ndarray:
+    """YCrCb with the grey-world chroma shift removed (still uint8, saturating)."""
+    ycc = cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb)
+    dcr, dcb = grey_shift(ycc)
+    if dcr or dcb:
+        ycc = cv2.subtract(ycc, (0.0, dcr, dcb, 0.0))
+    return ycc
+
+
+def chroma_hist(ycc: np.ndarray, mask: np.ndarray | None = None, bins: int = BINS) -> np.ndarray:
+    if mask is None:
+        y = ycc[..., 0]
+        mask = ((y > 25) & (y < 250)).astype(np.uint8)
+    return cv2.calcHist([ycc], [1, 2], mask, [bins, bins], [0, 256, 0, 256])
+
+
+class SkinModel:
+    """Bayesian chroma skin model with person adaptation. ``probability(bgr)`` -> uint8 0..255 map."""
+
+    def __init__(self, model_path: str = MODEL_PATH, prior: float = 0.12, image_weight: float = 0.6,
+                 person_weight: float = 0.6, forget: float = 0.3, model: tuple | None = None):
+        self.generic_skin, self.generic_non = model if model is not None else load_model(model_path)
+        self.prior = prior
+        self.image_weight = image_weight
+        self.person_weight = person_weight
+        self.forget = forget
+        self.person: np.ndarray | None = None
+        self._blur = (5, 5)
+
+    def reset(self) -> None:
+        self.person = None
+
+    # -- adaptation ---------------------------------------------------------------------------------------------
+    def learn_person(self, ycc: np.ndarray, mask: np.ndarray, weight: float | None = None) -> bool:
+        """Update the person histogram from skin pixels ``mask`` (non-zero) of a shifted-YCrCb image."""
+        m = (mask > 0).astype(np.uint8)
+        y = ycc[..., 0]
+        m &= ((y > 30) & (y < 245)).astype(np.uint8)
+        if int(m.sum()) < 30:
+            return False
+        h = chroma_hist(ycc, m)
+        h = cv2.GaussianBlur(h, self._blur, 1.2)
+        h /= max(float(h.sum()), 1e-9)
+        a = self.forget if weight is None else weight
+        self.person = h if self.person is None else (1 - a) * self.person + a * h
+        return True
+
+    # -- inference ------------------------------------------------------------------------------------------------
+    def posterior_table(self, ycc: np.ndarray) -> np.ndarray:
+        s = self.generic_skin
+        if self.person is not None:
+            s = (1 - self.person_weight) * s + self.person_weight * self.person
+        n = self.generic_non
+        if self.image_weight > 0:
+            hi = chroma_hist(ycc[::2, ::2])
+            hi = cv2.GaussianBlur(hi, self._blur, 1.2)
+            hi /= max(float(hi.sum()), 1e-9)
+            n = (1 - self.image_weight) * n + self.image_weight * hi
+        ps = self.prior * s
+        post = ps / (ps + (1 - self.prior) * n + 1e-12)
+        return (post * 255.0).astype(np.float32)
+
+    def probability(self, bgr: np.ndarray, ycc: np.ndarray | None = None) -> np.ndarray:
+        if ycc is None:
+            ycc = shifted_ycc(bgr)
+        table = self.posterior_table(ycc)
+        p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
+        y = ycc[..., 0]
+        p[(y < 25) | (y > 252)] = 0  # no chroma in black or blown-out pixels
+        return p
