@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "run the end-to-end demo on the sample data kept in the repository"),
     "calibrate": ("calibrate", "calibrate one camera or a stereo pair from chessboard or ChArUco images"),
     "sources": ("sources", "probe a frame source (cameras, videos, image globs, a session) and show what it yields"),
+    "detect": ("detect", "find hands in images: posture, extended fingers, palm centre and fingertips (JSON with --json)"),
 }
 
 

@@ -73,29 +73,43 @@ def chroma_hist(ycc: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return cv2.calcHist([ycc], [1, 2], mask, [BINS, BINS], [0, 256, 0, 256]).astype(np.float64)
 
 
+_HISTS: dict = {}
+
+
+def image_hists(r: dict, data: Path = DATA) -> tuple:
+    """(skin, non-skin) chroma histograms of one labelled photo, each normalised to sum 1 (memoised)."""
+    key = (str(data), r["file"])
+    if key in _HISTS:
+        return _HISTS[key]
+    from blender_handar.perception.skin import shifted_ycc
+    img = cv2.imread(str(data / "images" / r["file"]))
+    hand = cached_hand_mask(r["file"], img, r["box"])
+    ycc = shifted_ycc(img)
+    y = ycc[..., 0]
+    valid = ((y > 30) & (y < 250)).astype(np.uint8) * 255
+    x0, y0, x1, y1 = r["box"]
+    bw, bh = x1 - x0, y1 - y0
+    outside = np.full(img.shape[:2], 255, np.uint8)
+    cv2.rectangle(outside, (x0 - bw // 4, y0 - bh // 4), (x1 + bw // 4, y1 + bh // 4), 0, -1)
+    for (fx, fy, fw, fh) in face_boxes(img):  # faces are skin too: neither class
+        cv2.rectangle(outside, (fx - fw // 3, fy - fh // 3), (fx + fw + fw // 3, fy + fh + fh // 2), 0, -1)
+    hs = chroma_hist(ycc, cv2.bitwise_and(hand, valid))
+    hn = chroma_hist(ycc, cv2.bitwise_and(outside, valid))
+    out = (hs / max(hs.sum(), 1.0), hn / max(hn.sum(), 1.0))
+    _HISTS[key] = out
+    return out
+
+
 def collect(rows, data: Path = DATA, exclude=()):
+    """Sum of per-photo normalised histograms (each photo weighs the same)."""
     skin = np.zeros((BINS, BINS))
     non = np.zeros((BINS, BINS))
     for r in rows:
         if r["file"] in exclude:
             continue
-        img = cv2.imread(str(data / "images" / r["file"]))
-        hand = cached_hand_mask(r["file"], img, r["box"])
-        from blender_handar.perception.skin import shifted_ycc
-        ycc = shifted_ycc(img)
-        y = ycc[..., 0]
-        valid = ((y > 30) & (y < 250)).astype(np.uint8) * 255
-        x0, y0, x1, y1 = r["box"]
-        bw, bh = x1 - x0, y1 - y0
-        outside = np.full(img.shape[:2], 255, np.uint8)
-        cv2.rectangle(outside, (x0 - bw // 4, y0 - bh // 4), (x1 + bw // 4, y1 + bh // 4), 0, -1)
-        for (fx, fy, fw, fh) in face_boxes(img):
-            cv2.rectangle(outside, (fx - fw // 3, fy - fh // 3), (fx + fw + fw // 3, fy + fh + fh // 2), 0, -1)
-        # normalise per photo so each photo weighs the same
-        hs = chroma_hist(ycc, cv2.bitwise_and(hand, valid))
-        hn = chroma_hist(ycc, cv2.bitwise_and(outside, valid))
-        skin += hs / max(hs.sum(), 1.0)
-        non += hn / max(hn.sum(), 1.0)
+        hs, hn = image_hists(r, data)
+        skin += hs
+        non += hn
     return skin, non
 
 
