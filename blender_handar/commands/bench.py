@@ -1,0 +1,243 @@
+"""``handar bench``: per-stage timing of the tracking pipeline and stereo pairs per second, single-threaded.
+
+Without ``--session`` it runs on a procedural stereo sequence drawn with OpenCV (a flat textured hand seen by an
+ideal 640x480 rig, 60 mm baseline, f = 600 px, moving and tilting), so it works on a clean clone. The same
+generator (:func:`planar_hand_pair`) is used by the tests as exact-geometry ground truth.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+HELP = "time the tracking pipeline per stage (rectify, segment, features, stereo, pose, filter), pairs/s"
+
+
+def add_arguments(parser):
+    parser.add_argument("--session", metavar="DIR", help="time on this session's frames (default: a procedural "
+                        "640x480 sequence)")
+    parser.add_argument("--frames", type=int, default=200, help="pairs to time (default 200; cycled if needed)")
+    parser.add_argument("--warmup", type=int, default=10, help="untimed pairs first (default 10)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    parser.add_argument("--threads", type=int, default=1, help="cv2.setNumThreads (default 1: single-threaded)")
+
+
+# --- a procedural stereo hand ------------------------------------------------------------------------------
+
+SKIN_BGR = (140, 160, 205)
+
+
+def ideal_rig(width=640, height=480, f=600.0, baseline=0.06):
+    """A rectified ideal rig (identical K, no distortion, R = I, T = (-baseline, 0, 0))."""
+    import numpy as np
+
+    from ..calibration import StereoCalibration
+
+    K = np.array([[f, 0, width / 2.0], [0, f, height / 2.0], [0, 0, 1.0]])
+    return StereoCalibration.rectified_identity(K, baseline, (width, height))
+
+
+def hand_template(px_per_m: float = 2000.0, seed: int = 0, skin=SKIN_BGR):
+    """A flat open hand in palm-frame metres drawn into a texture. Returns (texture BGR, alpha uint8, A, points)
+    where A (3x3) maps texture pixels to palm-frame (x, y) metres and points holds the palm-frame 2D ground truth:
+    "palm_center" (0, 0), "palm_radius", "fingertips" (5, 2) thumb first (a right hand: thumb at +x),
+    "middle_base"."""
+    import cv2
+    import numpy as np
+
+    x_min, x_max, y_min, y_max = -0.10, 0.11, -0.16, 0.15
+    W, H = int((x_max - x_min) * px_per_m), int((y_max - y_min) * px_per_m)
+
+    def px(p):
+        return (int(round((p[0] - x_min) * px_per_m)), int(round((y_max - p[1]) * px_per_m)))
+
+    # palm frame: +Y towards the fingers; drawn with image rows going down = -Y
+    alpha = np.zeros((H, W), np.uint8)
+    palm = np.array([[-0.042, -0.045], [0.040, -0.045], [0.044, 0.040], [-0.044, 0.040]])
+    cv2.fillConvexPoly(alpha, np.array([px(p) for p in palm], np.int32), 255, cv2.LINE_AA)
+    cv2.ellipse(alpha, px((0.0, 0.0)), (int(0.044 * px_per_m), int(0.047 * px_per_m)), 0, 0, 360, 255, -1)
+    fingers = [((0.040, -0.010), (0.085, 0.045), 0.011),  # thumb (base, tip, half width)
+               ((0.030, 0.040), (0.038, 0.115), 0.0095),
+               ((0.010, 0.042), (0.010, 0.125), 0.0095),
+               ((-0.011, 0.040), (-0.016, 0.118), 0.009),
+               ((-0.032, 0.034), (-0.045, 0.095), 0.008)]
+    tips = []
+    for base, tip, hw in fingers:
+        b, t = np.array(base), np.array(tip)
+        cv2.line(alpha, px(b), px(t), 255, int(2 * hw * px_per_m), cv2.LINE_AA)
+        cv2.circle(alpha, px(t), int(hw * px_per_m), 255, -1, cv2.LINE_AA)
+        dirn = (t - b) / np.linalg.norm(t - b)
+        tips.append(t + dirn * hw)
+    # wrist / forearm
+    cv2.fillConvexPoly(alpha, np.array([px(p) for p in [(-0.035, -0.04), (0.035, -0.04), (0.03, -0.16),
+                                                          (-0.03, -0.16)]], np.int32), 255, cv2.LINE_AA)
+    rng = np.random.default_rng(seed)
+    tex = np.empty((H, W, 3), np.float32)
+    tex[:] = skin
+    noise = rng.normal(0, 1, (H // 8 + 1, W // 8 + 1)).astype(np.float32)
+    noise = cv2.resize(noise, (W, H), interpolation=cv2.INTER_CUBIC)
+    fine = cv2.GaussianBlur(rng.normal(0, 1, (H, W)).astype(np.float32), (0, 0), 2.0)
+    shade = 1.0 + 0.06 * noise + 0.05 * fine
+    tex *= shade[..., None]
+    tex = np.clip(tex, 0, 255).astype(np.uint8)
+    A = np.array([[1 / px_per_m, 0, x_min], [0, -1 / px_per_m, y_max], [0, 0, 1]])
+    points = {"palm_center": np.zeros(2), "palm_radius": 0.042, "fingertips": np.array(tips),
+              "middle_base": np.array([0.010, 0.042])}
+    return tex, alpha, A, points
+
+
+def background(width, height, seed=0):
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(seed + 100)
+    g = rng.normal(0, 1, (height // 16 + 1, width // 16 + 1)).astype(np.float32)
+    g = cv2.resize(g, (width, height), interpolation=cv2.INTER_CUBIC)
+    ramp = np.linspace(0.0, 1.0, width, dtype=np.float32)[None, :]
+    img = np.empty((height, width, 3), np.float32)
+    for c, (base, slope) in enumerate(((95, 20), (100, 10), (90, -15))):  # a bluish-grey wall, lit from the left
+        img[..., c] = base + slope * ramp + 14 * g
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def render_plane(K, camera_from_palm, tex, alpha, A, size, bg):
+    """Draw the flat textured hand (z = 0 in the palm frame, facing +Z) into a pinhole view."""
+    import cv2
+    import numpy as np
+
+    T = np.asarray(camera_from_palm, np.float64)
+    H = np.asarray(K) @ np.column_stack([T[:3, 0], T[:3, 1], T[:3, 3]]) @ A
+    w, h = size
+    col = cv2.warpPerspective(tex, H, (w, h), flags=cv2.INTER_LINEAR)
+    a = cv2.warpPerspective(alpha, H, (w, h), flags=cv2.INTER_LINEAR).astype(np.float32)[..., None] / 255.0
+    return (col * a + bg * (1 - a)).astype(np.uint8)
+
+
+def pose_matrix(position, rx_deg=0.0, ry_deg=0.0, rz_deg=0.0, palm_faces_camera=True):
+    """camera_from_palm: palm facing the camera (its +Z towards the camera), fingers up, then tilted."""
+    import cv2
+    import numpy as np
+
+    base = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # palm x -> right, y -> up (image -y), z -> camera
+    if not palm_faces_camera:
+        base = np.array([[-1.0, 0, 0], [0, -1, 0], [0, 0, 1]])
+    Rt = cv2.Rodrigues(np.radians([rx_deg, ry_deg, rz_deg]))[0]
+    T = np.eye(4)
+    T[:3, :3] = Rt @ base
+    T[:3, 3] = position
+    return T
+
+
+def planar_hand_pair(calib, camera_from_palm, seed=0, template=None, bg=None):
+    """Render the left and right view of the flat hand at ``camera_from_palm`` (left camera) for an
+    undistorted calibration. Returns (left, right, truth) with truth in the left camera frame."""
+    import numpy as np
+
+    tex, alpha, A, pts = template or hand_template(seed=seed)
+    w, h = calib.image_size
+    if bg is None:
+        bg = background(w, h, seed)
+    T_l = np.asarray(camera_from_palm, np.float64)
+    right_from_left = np.eye(4)
+    right_from_left[:3, :3] = calib.R
+    right_from_left[:3, 3] = np.asarray(calib.T).reshape(3)
+    T_r = right_from_left @ T_l
+    bg_r = np.roll(bg, -8, axis=1)  # the far background shifts a little between the views
+    left = render_plane(calib.K1, T_l, tex, alpha, A, (w, h), bg)
+    right = render_plane(calib.K2, T_r, tex, alpha, A, (w, h), bg_r)
+
+    def to_cam(p2):
+        p2 = np.asarray(p2, np.float64).reshape(-1, 2)
+        P = np.column_stack([p2, np.zeros(len(p2)), np.ones(len(p2))])
+        return (T_l @ P.T).T[:, :3]
+
+    truth = {"camera_from_palm": T_l, "palm_center_m": T_l[:3, 3].copy(), "palm_normal": T_l[:3, 2].copy(),
+             "fingertips_m": to_cam(pts["fingertips"]), "middle_base_m": to_cam(pts["middle_base"])[0],
+             "palm_radius_m": pts["palm_radius"], "camera_from_palm_right": T_r}
+    return left, right, truth
+
+
+def procedural_sequence(n, calib=None, seed=0):
+    """n (left, right, t, truth) of the flat hand moving on a smooth path at 0.35-0.6 m, tilting up to 30 deg."""
+    import numpy as np
+
+    calib = calib or ideal_rig()
+    template = hand_template(seed=seed)
+    bg = background(*calib.image_size, seed)
+    for i in range(n):
+        s = i / 30.0
+        pos = [0.03 * math.sin(0.7 * s), 0.03 * math.cos(0.5 * s), 0.45 + 0.1 * math.sin(0.3 * s)]
+        T = pose_matrix(pos, 20 * math.sin(0.6 * s), 25 * math.sin(0.4 * s), 10 * math.sin(0.5 * s))
+        left, right, truth = planar_hand_pair(calib, T, template=template, bg=bg)
+        yield left, right, s, truth
+
+
+def run(args) -> int:
+    import cv2
+    import numpy as np
+
+    from ..errors import HandARError
+    from ..tracker import Tracker, TrackerSettings
+
+    cv2.setNumThreads(max(1, int(args.threads)))
+    if args.frames < 1:
+        raise HandARError("--frames must be at least 1")
+    pairs = []
+    if args.session:
+        from ..session import Session
+
+        ses = Session(args.session)
+        calib = ses.calibration()
+        times = ses.times()
+        n = min(ses.frame_count, args.frames + args.warmup)
+        if n == 0:
+            raise HandARError(f"{args.session}: the session has no frames")
+        for i in range(n):
+            left, right = ses.read_pair(i)
+            pairs.append((left, right, times[i]))
+        source = f"session {args.session}"
+    else:
+        calib = ideal_rig()
+        n = min(60, args.frames + args.warmup)
+        for left, right, t, _ in procedural_sequence(n, calib):
+            pairs.append((left, right, t))
+        source = "procedural 640x480 sequence (flat textured hand, 60 mm baseline)"
+    w, h = calib.image_size
+    tracker = Tracker(calib, TrackerSettings())
+    print(f"handar bench: {source}, {w}x{h}, {args.frames} pairs after {args.warmup} warm-up, "
+          f"cv2 threads {cv2.getNumThreads()}", file=sys.stderr)
+    stages = ["rectify", "segment", "features", "stereo", "pose", "filter"]
+    acc = {k: [] for k in stages}
+    totals = []
+    found = 0
+    dt_period = 1.0 / 30.0
+    for k in range(args.warmup + args.frames):
+        left, right, _ = pairs[k % len(pairs)]
+        t = k * dt_period
+        t0 = time.perf_counter()
+        res = tracker.process(left, right, t)
+        el = time.perf_counter() - t0
+        if k >= args.warmup:
+            totals.append(el * 1000.0)
+            for s in stages:
+                acc[s].append(res.timings.get(s, 0.0))
+            found += any(hh.camera_from_palm is not None for hh in res.hands)
+    med = {s: float(np.median(acc[s])) for s in stages}
+    mean = {s: float(np.mean(acc[s])) for s in stages}
+    total_mean = float(np.mean(totals))
+    out = {"source": source, "image_size": [w, h], "frames": args.frames, "threads": cv2.getNumThreads(),
+           "stage_ms_median": med, "stage_ms_mean": mean, "total_ms_mean": total_mean,
+           "total_ms_median": float(np.median(totals)), "pairs_per_second": 1000.0 / total_mean,
+           "pose_rate": found / args.frames}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{'stage':<10} {'median ms':>10} {'mean ms':>10}")
+        for s in stages:
+            print(f"{s:<10} {med[s]:>10.3f} {mean[s]:>10.3f}")
+        print(f"{'total':<10} {out['total_ms_median']:>10.3f} {total_mean:>10.3f}")
+        print(f"stereo pairs per second: {out['pairs_per_second']:.0f}   (pose found in "
+              f"{100 * out['pose_rate']:.0f} % of pairs)")
+    return 0

@@ -1,0 +1,163 @@
+"""Temporal filters for the tracker: the One Euro filter (Casiez, Roussel, Vogel, CHI 2012) on positions and on
+rotations (quaternions, by slerp with the adaptive smoothing factor), and posture hysteresis. Pure numpy.
+
+One Euro: a first-order low-pass whose cutoff rises with speed, ``fc = min_cutoff + beta * |dx/dt|`` (the speed
+itself low-passed at ``d_cutoff``), so a still hand is heavily smoothed (no jitter) and a moving one lightly
+(little lag). ``min_cutoff`` (Hz) sets the jitter at rest, ``beta`` (s/m, or s/rad for rotation) the lag when
+moving. Defaults were chosen on the synthetic ``static`` and ``demo`` sessions (``tools/bench_tracking.py``,
+tables in docs/tracking.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .pose import quat_angle, quat_mul, slerp
+
+
+def _alpha(cutoff: float, dt: float) -> float:
+    tau = 1.0 / (2.0 * math.pi * cutoff)
+    return 1.0 / (1.0 + tau / dt)
+
+
+@dataclasses.dataclass
+class OneEuroParams:
+    min_cutoff: float = 1.0   # Hz
+    beta: float = 0.5         # per unit of speed (s/m for positions, s/rad for rotations)
+    d_cutoff: float = 1.0     # Hz, for the speed estimate
+
+
+class OneEuroFilter:
+    """One Euro filter on a vector (any shape); ``__call__(x, t) -> filtered x``."""
+
+    def __init__(self, params: OneEuroParams | None = None, **kw):
+        self.p = params or OneEuroParams(**kw)
+        self.reset()
+
+    def reset(self):
+        self.x = None
+        self.dx = None
+        self.t = None
+
+    def __call__(self, x, t: float):
+        x = np.asarray(x, np.float64)
+        if self.x is None:
+            self.x, self.dx, self.t = x.copy(), np.zeros_like(x), float(t)
+            return self.x.copy()
+        dt = float(t) - self.t
+        if dt <= 0:
+            dt = 1e-3  # repeated or out-of-order timestamps: treat as a tiny step
+        self.t = float(t)
+        dx = (x - self.x) / dt
+        a_d = _alpha(self.p.d_cutoff, dt)
+        self.dx = a_d * dx + (1 - a_d) * self.dx
+        speed = float(np.linalg.norm(self.dx))
+        a = _alpha(self.p.min_cutoff + self.p.beta * speed, dt)
+        self.x = a * x + (1 - a) * self.x
+        return self.x.copy()
+
+
+class OneEuroQuaternion:
+    """One Euro filter on a unit quaternion (w, x, y, z): the speed is the angular speed (rad/s) between
+    consecutive inputs, the update is ``slerp(previous, new, alpha)``; q and -q are treated as the same rotation."""
+
+    def __init__(self, params: OneEuroParams | None = None, **kw):
+        self.p = params or OneEuroParams(**kw)
+        self.reset()
+
+    def reset(self):
+        self.q = None
+        self.raw = None
+        self.w = 0.0
+        self.t = None
+
+    def __call__(self, q, t: float):
+        q = np.asarray(q, np.float64)
+        q = q / np.linalg.norm(q)
+        if self.q is None:
+            self.q, self.raw, self.t = q.copy(), q.copy(), float(t)
+            return self.q.copy()
+        if np.dot(q, self.q) < 0:
+            q = -q
+        dt = float(t) - self.t
+        if dt <= 0:
+            dt = 1e-3
+        self.t = float(t)
+        w = quat_angle(self.raw, q) / dt
+        self.raw = q
+        a_d = _alpha(self.p.d_cutoff, dt)
+        self.w = a_d * w + (1 - a_d) * self.w
+        a = _alpha(self.p.min_cutoff + self.p.beta * self.w, dt)
+        self.q = slerp(self.q, q, a)
+        return self.q.copy()
+
+
+@dataclasses.dataclass
+class PoseFilterParams:
+    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 8.0, 1.0))
+    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 1.0, 1.0))
+
+
+class PoseFilter:
+    """One Euro on a 4x4 rigid pose: position and rotation filtered separately."""
+
+    def __init__(self, params: PoseFilterParams | None = None):
+        self.params = params or PoseFilterParams()
+        self.pos = OneEuroFilter(self.params.position)
+        self.rot = OneEuroQuaternion(self.params.rotation)
+
+    def reset(self):
+        self.pos.reset()
+        self.rot.reset()
+
+    def __call__(self, T, t: float) -> np.ndarray:
+        from .pose import matrix_from_quat, quat_from_matrix
+
+        T = np.asarray(T, np.float64)
+        out = np.eye(4)
+        out[:3, 3] = self.pos(T[:3, 3], t)
+        out[:3, :3] = matrix_from_quat(self.rot(quat_from_matrix(T[:3, :3]), t))
+        return out
+
+
+class PostureHysteresis:
+    """Debounced posture: a new posture replaces the current one only after it was seen in ``enter_frames``
+    consecutive frames with confidence >= ``enter_confidence``; the current posture stays while it is seen with
+    confidence >= ``stay_confidence`` (a lower threshold: enter/leave hysteresis). The first observation is taken
+    at once (no delay when a hand appears)."""
+
+    def __init__(self, enter_frames: int = 3, enter_confidence: float = 0.5, stay_confidence: float = 0.3):
+        self.enter_frames = int(enter_frames)
+        self.enter_confidence = float(enter_confidence)
+        self.stay_confidence = float(stay_confidence)
+        self.reset()
+
+    def reset(self):
+        self.state = None
+        self.candidate = None
+        self.count = 0
+
+    def update(self, posture: str, confidence: float = 1.0) -> str:
+        if self.state is None:
+            self.state = posture
+            return self.state
+        if posture == self.state:
+            if confidence >= self.stay_confidence:
+                self.candidate, self.count = None, 0
+            return self.state
+        if confidence < self.enter_confidence:
+            return self.state  # a weak observation of another posture neither switches nor counts
+        if posture == self.candidate:
+            self.count += 1
+        else:
+            self.candidate, self.count = posture, 1
+        if self.count >= self.enter_frames:
+            self.state, self.candidate, self.count = posture, None, 0
+        return self.state
+
+
+__all__ = ["OneEuroParams", "OneEuroFilter", "OneEuroQuaternion", "PoseFilterParams", "PoseFilter",
+           "PostureHysteresis", "quat_mul"]

@@ -1,0 +1,426 @@
+"""The per-frame stereo hand tracker (bpy-free): one step serves live preview, replay, bake and ``handar track``.
+
+    tracker = Tracker(calibration)                 # raw pairs (rectified internally, points only)
+    result = tracker.process(left, right, t)       # -> FrameResult (result.to_json() is a tracking.jsonl line)
+    anchor = result.anchor                         # HandResult or None; anchor.camera_from_palm 4x4 or None
+
+    worker = TrackerThread(source, tracker).start()  # a worker thread; the main thread polls
+    worker.latest()                                  # newest FrameResult (thread-safe), or None
+
+Per frame: detect hands in both views (perception), associate them across the rectified pair with a depth gate,
+triangulate, fit the palm plane (stereo), build the palm frame (pose), then over time: identities by 3D
+nearest-neighbour, posture hysteresis, One Euro smoothing of the pose, roles (anchor = the open hand carrying
+content, kept while visible; pointer = the other), and hold-then-lost when a hand disappears.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+
+from .filters import PoseFilter, PoseFilterParams, PostureHysteresis
+from .pose import orient_normal, palm_frame, ray_plane, unrectify_points
+from .stereo import StereoRig, StereoSettings, associate, stereo_hand
+
+
+@dataclasses.dataclass
+class TrackerSettings:
+    anchor_hand: str = "left"        # which of the user's hands carries content by default: left | right | any
+    palm_faces_camera: bool = True   # the anchor's palm faces the camera (looking at your own palm)
+    hold_s: float = 0.25             # a lost hand's last pose is held this long ("held") ...
+    forget_s: float = 1.0            # ... then reported "lost" (pose null) until this long, then dropped
+    match_gate_m: float = 0.15       # identity: a detection within this distance of a track's last position
+    posture_enter_frames: int = 3    # hysteresis: a new posture must be seen this many frames in a row
+    posture_enter_confidence: float = 0.5
+    posture_stay_confidence: float = 0.3
+    smoothing: bool = True
+    filter: PoseFilterParams = dataclasses.field(default_factory=PoseFilterParams)
+    stereo: StereoSettings = dataclasses.field(default_factory=StereoSettings)
+    dense: bool = True               # dense palm disparity + plane (else a plane through the sparse features)
+    detector_work_width: int = 256
+
+
+@dataclasses.dataclass
+class HandResult:
+    id: int
+    role: str                        # "anchor" | "pointer"
+    posture: str
+    extended_fingers: int
+    confidence: float
+    palm_center_px: list             # [u, v] in the left input image
+    palm_center_m: list              # [x, y, z] left camera (unrectified), metres
+    fingertips_m: list               # [[x, y, z], ...] (thumb first when the thumb is known)
+    palm_normal: list                # unit, out of the palm's front
+    camera_from_palm: list | None    # 4x4 nested list, or None
+    state: str                       # "tracking" | "held" | "lost"
+    handedness: str = "unknown"
+    raw_camera_from_palm: list | None = None  # unfiltered pose of this frame (None when held/lost)
+
+    def to_json(self) -> dict:
+        r6 = lambda v: round(float(v), 6)  # noqa: E731
+        return {
+            "id": int(self.id), "role": self.role, "posture": self.posture,
+            "extended_fingers": int(self.extended_fingers), "confidence": round(float(self.confidence), 4),
+            "palm_center_px": [round(float(v), 3) for v in self.palm_center_px],
+            "palm_center_m": [r6(v) for v in self.palm_center_m],
+            "fingertips_m": [[r6(v) for v in p] for p in self.fingertips_m],
+            "palm_normal": [r6(v) for v in self.palm_normal],
+            "camera_from_palm": None if self.camera_from_palm is None else
+            [[r6(v) for v in row] for row in self.camera_from_palm],
+            "state": self.state, "handedness": self.handedness,
+        }
+
+
+@dataclasses.dataclass
+class FrameResult:
+    frame: int
+    time: float
+    hands: list                      # list[HandResult], anchor first
+    timings: dict = dataclasses.field(default_factory=dict)  # stage -> ms
+
+    @property
+    def anchor(self) -> HandResult | None:
+        return next((h for h in self.hands if h.role == "anchor"), None)
+
+    @property
+    def pointer(self) -> HandResult | None:
+        return next((h for h in self.hands if h.role == "pointer"), None)
+
+    def to_json(self) -> dict:
+        return {"frame": int(self.frame), "time": round(float(self.time), 6),
+                "hands": [h.to_json() for h in self.hands]}
+
+
+@dataclasses.dataclass
+class Measurement:
+    """One hand's 3D measurement of this frame (left unrectified camera frame)."""
+    hand: object                     # perception Hand of the left view
+    center: np.ndarray
+    normal: np.ndarray
+    pose: np.ndarray | None
+    fingertips: list
+    palm_center_px: tuple
+    image_x: float
+
+
+class _Track:
+    def __init__(self, tid: int, settings: TrackerSettings):
+        self.id = tid
+        self.role = "pointer"
+        self.hyst = PostureHysteresis(settings.posture_enter_frames, settings.posture_enter_confidence,
+                                      settings.posture_stay_confidence)
+        self.filter = PoseFilter(settings.filter)
+        self.last_seen = None
+        self.last: HandResult | None = None
+        self.position = None
+        self.handedness = "unknown"
+        self.image_x = 0.0
+        self.posture = "other"
+        self.was_anchor = False
+
+
+def _order_fingertips(hand, tips3):
+    """Fingertips with the thumb first (when the detector named it), then the others in image order from the
+    thumb side."""
+    idx = list(range(len(tips3)))
+    ti = getattr(hand, "thumb_index", None)
+    if ti is not None and 0 <= ti < len(idx):
+        pts = np.asarray(hand.fingertips, np.float64).reshape(-1, 2)
+        others = [i for i in idx if i != ti]
+        t = pts[ti]
+        others.sort(key=lambda i: np.linalg.norm(pts[i] - t))
+        idx = [ti] + others
+    return [tips3[i] for i in idx]
+
+
+class Tracker:
+    """Stereo hand tracker. ``calib``: a :class:`~blender_handar.calibration.StereoCalibration`.
+    ``rectified_input``: the frames are already rectified (by this calibration's R1/P1, or the calibration is
+    itself the identity kind). ``independent``: every pair on its own (no identities, hysteresis, smoothing or
+    skin adaptation carried between frames)."""
+
+    def __init__(self, calib, settings: TrackerSettings | None = None, rectified_input: bool = False,
+                 independent: bool = False, detector=None):
+        self.settings = settings or TrackerSettings()
+        self.rig = StereoRig(calib, rectified_input=rectified_input)
+        self.independent = bool(independent)
+        if detector is None:
+            from .perception import HandDetector
+
+            detector = (HandDetector(work_width=self.settings.detector_work_width),
+                        HandDetector(work_width=self.settings.detector_work_width))
+        elif not isinstance(detector, (tuple, list)):
+            detector = (detector, detector)
+        self.detectors = tuple(detector)
+        self._lock = threading.Lock()
+        self.reset()
+
+    def reset(self) -> None:
+        self.tracks: list[_Track] = []
+        self.next_id = 1
+        self.frame = 0
+        for d in self.detectors:
+            if hasattr(d, "reset"):
+                d.reset()
+
+    # --- per frame ---------------------------------------------------------------------------------------------
+    def process(self, left, right, t: float | None = None, frame: int | None = None) -> FrameResult:
+        with self._lock:
+            if frame is None:
+                frame = self.frame
+            self.frame = frame + 1
+            if t is None:
+                t = float(frame) / 30.0
+            if self.independent:
+                self.tracks, self.next_id = [], 1
+                for d in self.detectors:
+                    if hasattr(d, "reset"):
+                        d.reset()
+            timings = {}
+            t0 = time.perf_counter()
+            hl = self._detect(0, left, timings)
+            hr = self._detect(1, right, timings)
+            t1 = time.perf_counter()
+            stereo = []
+            pairs = associate(self.rig, hl, hr, self.settings.stereo)
+            t_rect = 0.0
+            for i, j, pl, pr in pairs:
+                sh = stereo_hand(self.rig, hl[i], hr[j], pl, pr, left, right, self.settings.stereo,
+                                 dense=self.settings.dense)
+                if sh is not None:
+                    stereo.append(sh)
+            t2 = time.perf_counter()
+            meas = [m for m in (self._measure(sh) for sh in stereo) if m is not None]
+            t3 = time.perf_counter()
+            hands = self._update(meas, float(t))
+            t4 = time.perf_counter()
+            timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
+                            "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
+            return FrameResult(frame=int(frame), time=float(t), hands=hands, timings=timings)
+
+    def _detect(self, k, image, timings):
+        det = self.detectors[k]
+        t0 = time.perf_counter()
+        hands = det.detect(image)
+        el = (time.perf_counter() - t0) * 1000.0
+        stage = getattr(det, "last_timings", None)
+        if isinstance(stage, dict) and "segment" in stage:
+            timings["segment"] = timings.get("segment", 0.0) + float(stage["segment"])
+            timings["features"] = timings.get("features", 0.0) + el - float(stage["segment"])
+        else:
+            timings["segment"] = timings.get("segment", 0.0) + el
+            timings.setdefault("features", 0.0)
+        return list(hands or [])
+
+    def _measure(self, sh) -> Measurement | None:
+        rig, st = self.rig, self.settings
+        R1 = rig.R1
+        center = unrectify_points(sh.palm_center, R1)
+        hand = sh.left
+        tips = [None if p is None else unrectify_points(p, R1) for p in sh.fingertips]
+        normal = pose = None
+        if sh.plane_normal is not None:
+            n_rect = np.asarray(sh.plane_normal, np.float64)
+            # +Y: towards the middle finger's base, from the left view's features lifted onto the palm plane
+            ydir = self._towards_middle(sh, n_rect)
+            normal = orient_normal(unrectify_points(n_rect, R1), center, st.palm_faces_camera)
+            if ydir is not None:
+                y = unrectify_points(ydir, R1)
+                try:
+                    pose = palm_frame(center, normal, y)
+                except ValueError:
+                    pose = None
+        if normal is None:
+            normal = -center / max(np.linalg.norm(center), 1e-9)  # unknown: towards the camera
+        fingertips = [p for p in _order_fingertips(hand, tips) if p is not None]
+        return Measurement(hand=hand, center=center, normal=normal, pose=pose, fingertips=fingertips,
+                           palm_center_px=tuple(float(v) for v in hand.palm_center),
+                           image_x=float(hand.palm_center[0]))
+
+    def _towards_middle(self, sh, n_rect):
+        """Direction (rectified frame) from the palm centre towards the middle finger's base: the detector's
+        wrist->fingers direction, refined by the mean of the extended fingers' tips (not the thumb)."""
+        rig = self.rig
+        hand = sh.left
+        pc = np.asarray(sh.palm_left_rect, np.float64)
+        plane_pt = sh.palm_center
+        tips = np.asarray(sh.fingertips_left_rect, np.float64).reshape(-1, 2)
+        ti = getattr(hand, "thumb_index", None)
+        if len(tips) >= 3:
+            keep = [i for i in range(len(tips)) if i != ti]
+            target = tips[keep].mean(axis=0)
+        else:
+            d = np.asarray(getattr(hand, "direction", (0.0, -1.0)), np.float64)
+            if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
+                return None
+            target = pc + d / np.linalg.norm(d) * float(hand.palm_radius)
+        X = ray_plane(rig.ray(target), plane_pt, n_rect)
+        if X is None:
+            return None
+        v = X - plane_pt
+        return v if np.linalg.norm(v) > 1e-6 else None
+
+    # --- over time ---------------------------------------------------------------------------------------------
+    def _update(self, meas: list, t: float) -> list:
+        st = self.settings
+        # identities: greedy nearest neighbour in 3D
+        pairs = []
+        for ti, tr in enumerate(self.tracks):
+            for mi, m in enumerate(meas):
+                d = float(np.linalg.norm(m.center - tr.position))
+                if d <= st.match_gate_m:
+                    pairs.append((d, ti, mi))
+        pairs.sort()
+        used_t, used_m, assign = set(), set(), {}
+        for d, ti, mi in pairs:
+            if ti in used_t or mi in used_m:
+                continue
+            used_t.add(ti)
+            used_m.add(mi)
+            assign[mi] = self.tracks[ti]
+        for mi, m in enumerate(meas):
+            if mi not in assign:
+                tr = _Track(self.next_id, st)
+                self.next_id += 1
+                self.tracks.append(tr)
+                assign[mi] = tr
+        seen = {}
+        for mi, m in enumerate(meas):
+            tr = assign[mi]
+            seen[id(tr)] = m
+            tr.last_seen = t
+            tr.position = m.center
+            tr.image_x = m.image_x
+            hd = getattr(m.hand, "handedness", "unknown")
+            if hd in ("left", "right"):
+                tr.handedness = hd
+            tr.posture = tr.hyst.update(m.hand.posture, float(getattr(m.hand, "confidence", 1.0)))
+        # roles: the anchor keeps its role while visible (or held)
+        anchor = next((tr for tr in self.tracks if tr.role == "anchor"), None)
+        if anchor is not None and t - anchor.last_seen > st.hold_s:
+            anchor.role = "pointer"  # lost: no longer carries content
+            anchor.was_anchor = True
+            anchor = None
+        if anchor is None:
+            cands = [tr for tr in self.tracks if id(tr) in seen and tr.posture == "open"
+                     and seen[id(tr)].pose is not None]
+            if cands:
+                anchor = min(cands, key=self._anchor_preference)
+                anchor.role = "anchor"
+        out = []
+        for tr in list(self.tracks):
+            age = t - tr.last_seen
+            m = seen.get(id(tr))
+            if m is not None:
+                res = self._result(tr, m, t)
+            elif age <= st.hold_s and tr.last is not None:
+                res = dataclasses.replace(tr.last, state="held", role=tr.role, raw_camera_from_palm=None)
+            elif age <= st.forget_s and tr.last is not None:
+                res = dataclasses.replace(tr.last, state="lost", camera_from_palm=None, raw_camera_from_palm=None,
+                                          role="anchor" if tr.was_anchor or tr.role == "anchor"
+                                          else tr.role)
+            else:
+                self.tracks.remove(tr)
+                continue
+            out.append(res)
+        # one anchor at most in the output: a lost former anchor is reported as lost anchor only if no new anchor
+        if any(r.role == "anchor" and r.state != "lost" for r in out):
+            for r in out:
+                if r.role == "anchor" and r.state == "lost":
+                    r.role = "pointer"
+        out.sort(key=lambda r: (r.role != "anchor", r.state != "tracking", r.id))
+        return out
+
+    def _anchor_preference(self, tr):
+        side = self.settings.anchor_hand
+        if side not in ("left", "right"):
+            return (0, -0.0)
+        if tr.handedness == side:
+            return (0, 0.0)
+        if tr.handedness != "unknown":
+            return (2, 0.0)
+        # head-mounted view: the user's left hand appears on the left of the image
+        return (1, tr.image_x if side == "left" else -tr.image_x)
+
+    def _result(self, tr: _Track, m: Measurement, t: float) -> HandResult:
+        st = self.settings
+        pose = m.pose
+        center, normal = m.center, m.normal
+        if pose is not None and st.smoothing and not self.independent:
+            pose = tr.filter(pose, t)
+            center, normal = pose[:3, 3], pose[:3, 2]
+        elif st.smoothing and not self.independent:
+            tr.filter.pos(center, t)
+        hand = m.hand
+        res = HandResult(
+            id=tr.id, role=tr.role, posture=tr.posture, extended_fingers=int(hand.extended_fingers),
+            confidence=float(getattr(hand, "confidence", 0.0)), palm_center_px=list(m.palm_center_px),
+            palm_center_m=[float(v) for v in center], fingertips_m=[[float(v) for v in p] for p in m.fingertips],
+            palm_normal=[float(v) for v in normal],
+            camera_from_palm=None if pose is None else np.asarray(pose).tolist(), state="tracking",
+            handedness=tr.handedness, raw_camera_from_palm=None if m.pose is None else np.asarray(m.pose).tolist())
+        tr.last = res
+        return res
+
+
+class TrackerThread:
+    """Run a tracker on a frame source in a worker thread; the main thread reads :meth:`latest`.
+
+    ``source`` yields frames: objects with ``left``, ``right``, ``time`` (and optionally ``index``) such as
+    :class:`~blender_handar.sources.StereoFrame`, or ``(left, right, t)`` tuples. ``on_result`` (optional) is
+    called in the worker thread with each FrameResult (e.g. to write tracking.jsonl)."""
+
+    def __init__(self, source, tracker: Tracker, on_result=None):
+        self.source = source
+        self.tracker = tracker
+        self.on_result = on_result
+        self._lock = threading.Lock()
+        self._latest = None
+        self._stop = threading.Event()
+        self._thread = None
+        self.error: BaseException | None = None
+        self.count = 0
+
+    def start(self) -> "TrackerThread":
+        self._thread = threading.Thread(target=self._run, name="handar-tracker", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self):
+        try:
+            for fr in self.source:
+                if self._stop.is_set():
+                    break
+                if isinstance(fr, tuple):
+                    left, right, t = fr[:3]
+                    idx = None
+                else:
+                    left, right, t, idx = fr.left, fr.right, fr.time, getattr(fr, "index", None)
+                res = self.tracker.process(left, right, t, frame=idx)
+                with self._lock:
+                    self._latest = res
+                    self.count += 1
+                if self.on_result is not None:
+                    self.on_result(res)
+        except BaseException as exc:  # reported to the main thread via .error
+            self.error = exc
+
+    def latest(self) -> FrameResult | None:
+        with self._lock:
+            return self._latest
+
+    def stop(self, timeout: float | None = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def join(self, timeout: float | None = None) -> None:
+        if self._thread is not None:
+            self._thread.join(timeout)
