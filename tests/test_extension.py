@@ -135,6 +135,40 @@ def test_zip_validates_with_blender_tool(built_zip):
     assert "Success" in proc.stdout + proc.stderr
 
 
+def test_split_platform_build_bundles_one_wheel_each_and_restores_manifest(built_zip, tmp_path):
+    """`--platform linux-x64 --platform windows-x64` (what --all-platforms does for four): one zip per platform,
+    each with only its own wheel, and the source manifest back to its Linux-only block afterwards. Runs on a copy
+    of the tree with a stand-in Windows wheel, so no download and no change to the working tree."""
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(ROOT, src, symlinks=True, ignore=shutil.ignore_patterns(
+        ".venv", ".git", "dist", "wheels", "tests", "__pycache__", "out", "build", "bench_out", "*.egg-info"))
+    bt = _load_build_tool()
+    linux_wheel = Path(tomllib.loads((ROOT / "blender_manifest.toml").read_text())["wheels"][0]).name
+    (src / "wheels").mkdir()
+    (src / "wheels" / linux_wheel).symlink_to(ROOT / "wheels" / linux_wheel)
+    win_wheel = f"{bt.WHEEL_PREFIX}cp37-abi3-win_amd64.whl"
+    with zipfile.ZipFile(src / "wheels" / win_wheel, "w") as z:
+        z.writestr("cv2/__init__.py", "# stand-in\n")
+    before = (src / "blender_manifest.toml").read_text()
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "build_extension.py"), "--source-dir", str(src),
+                           "--platform", "linux-x64", "--platform", "windows-x64", "--output-dir", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    v = _core_version()
+    assert sorted(p.name for p in out.glob("*.zip")) == [f"handar-{v}-linux_x64.zip", f"handar-{v}-windows_x64.zip"]
+    assert proc.stderr.count("validated handar-") == 2
+    for platform, wheel in (("linux-x64", linux_wheel), ("windows-x64", win_wheel)):
+        with zipfile.ZipFile(out / f"handar-{v}-{platform.replace('-', '_')}.zip") as z:
+            assert [n for n in z.namelist() if n.endswith(".whl")] == [f"wheels/{wheel}"]
+            m = tomllib.loads(z.read("blender_manifest.toml").decode())
+        assert m["build"]["generated"]["platforms"] == [platform]
+        assert m["platforms"] == ["linux-x64", "windows-x64"]
+    assert (src / "blender_manifest.toml").read_text() == before
+
+
 # ------------------------------------------------------------------------------------------------------- install
 INSTALL_SCRIPT = r'''
 import importlib.machinery, json, os, site, sys

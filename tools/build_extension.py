@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-MANIFEST = ROOT / "blender_manifest.toml"
 
 WHEEL_PROJECT = "opencv-contrib-python-headless"
 WHEEL_VERSION = "4.11.0.86"
@@ -77,8 +76,8 @@ def load_blender_ext(path: Path):
     return mod
 
 
-def core_version() -> str:
-    text = (ROOT / "blender_handar" / "__init__.py").read_text(encoding="utf-8")
+def core_version(source: Path = ROOT) -> str:
+    text = (source / "blender_handar" / "__init__.py").read_text(encoding="utf-8")
     m = re.search(r'^__version__\s*=\s*["\']([^"\']+)["\']', text, re.M)
     if not m:
         raise BuildError("no __version__ in blender_handar/__init__.py")
@@ -149,7 +148,7 @@ def write_if_changed(path: Path, text: str) -> bool:
 
 def run_tool(tool: Path, *args: str) -> str:
     cmd = [sys.executable, str(tool), *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(cmd, capture_output=True, text=True)
     out = (proc.stdout + proc.stderr).strip()
     if proc.returncode != 0:
         lines = [ln for ln in out.splitlines() if ln.strip()]
@@ -158,29 +157,39 @@ def run_tool(tool: Path, *args: str) -> str:
     return out
 
 
-def build(platforms: list[str], output_dir: Path, wheels_dir: Path, validate: bool = True) -> list[Path]:
+def build(platforms: list[str], output_dir: Path, wheels_dir: Path | None = None, validate: bool = True,
+          source: Path = ROOT) -> list[Path]:
+    """Build (and validate) the zip(s) for ``platforms`` from the extension source folder ``source``."""
     t0 = time.perf_counter()
+    source = Path(source).resolve()
+    manifest = source / "blender_manifest.toml"
+    if not manifest.is_file():
+        raise BuildError(f"no blender_manifest.toml in {source}")
+    wheels_dir = Path(wheels_dir).resolve() if wheels_dir else source / "wheels"
     tool = blender_ext_path()
     bext = load_blender_ext(tool)
-    version = core_version()
+    version = core_version(source)
     log(f"HandAR {version}; Blender tool {tool.relative_to(tool.parents[5])}")
 
-    if not wheels_dir.resolve().is_relative_to(ROOT):
-        raise BuildError(f"the wheels folder {wheels_dir} must be inside the source folder {ROOT}")
+    if not wheels_dir.is_relative_to(source):
+        raise BuildError(f"the wheels folder {wheels_dir} must be inside the source folder {source}")
     wheels = [ensure_wheel(bext, wheels_dir, p) for p in platforms]
-    rel = [f"./{w.resolve().relative_to(ROOT).as_posix()}" for w in wheels]
+    # Relative to the source folder, without resolving symlinks (a linked cached wheel stays inside it).
+    rel = [f"./{w.relative_to(source).as_posix()}" for w in wheels]
 
-    original = MANIFEST.read_text(encoding="utf-8")
-    linux = manifest_text(original, version, [r for r, p in zip(rel, platforms) if p == "linux-x64"]
-                          or _linux_default(bext, wheels_dir), ["linux-x64"])
+    original = manifest.read_text(encoding="utf-8")
+    linux_rel = [r for r, p in zip(rel, platforms) if p == "linux-x64"]
+    if not linux_rel:
+        linux_rel = [f"./{ensure_wheel(bext, wheels_dir, 'linux-x64').relative_to(source).as_posix()}"]
+    linux = manifest_text(original, version, linux_rel, ["linux-x64"])
     wanted = manifest_text(original, version, rel, list(platforms))
     split = list(platforms) != ["linux-x64"]
-    if write_if_changed(MANIFEST, wanted):
+    if write_if_changed(manifest, wanted):
         log("blender_manifest.toml: version/wheels/platforms updated")
 
     output_dir.mkdir(parents=True, exist_ok=True)
     try:
-        args = ["build", "--source-dir", str(ROOT), "--output-dir", str(output_dir)]
+        args = ["build", "--source-dir", str(source), "--output-dir", str(output_dir)]
         if split:
             args.append("--split-platforms")
         log("building with blender_ext.py " + " ".join(args[0:1] + args[5:]) + f" -> {output_dir}")
@@ -190,7 +199,7 @@ def build(platforms: list[str], output_dir: Path, wheels_dir: Path, validate: bo
                 log("  " + line.strip())
     finally:
         if split:  # leave the committed Linux-only manifest in the working tree
-            write_if_changed(MANIFEST, linux)
+            write_if_changed(manifest, linux)
     if split:
         zips = [output_dir / f"handar-{version}-{p.replace('-', '_')}.zip" for p in platforms]
     else:
@@ -205,12 +214,6 @@ def build(platforms: list[str], output_dir: Path, wheels_dir: Path, validate: bo
     return zips
 
 
-def _linux_default(bext, wheels_dir: Path) -> list[str]:
-    """The Linux wheel's manifest path for the restored Linux-only block (downloaded if needed)."""
-    w = ensure_wheel(bext, wheels_dir, "linux-x64")
-    return [f"./{w.resolve().relative_to(ROOT).as_posix()}"]
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="build_extension", description=__doc__.split("\n\n")[0])
     ap.add_argument("--all-platforms", action="store_true",
@@ -218,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--platform", action="append", choices=sorted(PLATFORMS), dest="platforms",
                     help="build for these platforms only (repeatable; more than Linux alone splits per platform)")
     ap.add_argument("--output-dir", default=str(ROOT / "dist"), help="where the zips go (default: dist/)")
-    ap.add_argument("--wheels-dir", default=str(ROOT / "wheels"), help="wheel cache inside the repo (default: wheels/)")
+    ap.add_argument("--source-dir", default=str(ROOT), help="the extension source folder (default: this repository)")
+    ap.add_argument("--wheels-dir", default=None, help="wheel cache inside the source folder (default: wheels/)")
     ap.add_argument("--no-validate", action="store_true", help="skip `blender_ext.py validate` on the zips")
     args = ap.parse_args(argv)
     if args.all_platforms:
@@ -226,8 +230,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         platforms = list(dict.fromkeys(args.platforms or DEFAULT_PLATFORMS))
     try:
-        zips = build(platforms, Path(args.output_dir).resolve(), Path(args.wheels_dir).resolve(),
-                     validate=not args.no_validate)
+        zips = build(platforms, Path(args.output_dir).resolve(), args.wheels_dir and Path(args.wheels_dir).absolute(),
+                     validate=not args.no_validate, source=Path(args.source_dir))
     except BuildError as exc:
         print(f"build_extension: error: {exc}", file=sys.stderr)
         return 2
