@@ -159,16 +159,39 @@ class _writer:
 
 
 def _read_mat(fs, *names):
+    """The first present key among ``names`` as a float64 array: an !!opencv-matrix, a plain sequence (``[640, 480]``
+    or nested ``[[...], [...]]``) or a number. A value that is none of these reads as a 1x1 NaN, which the shape
+    checks reject with a one-line message. None if no key is present."""
     for name in names:
         node = fs.getNode(name)
-        if not node.empty():
-            if node.isSeq() or node.isMap():
+        if node.empty():
+            continue
+        if node.isMap():
+            try:
                 m = node.mat()
-                if m is None and node.isSeq():
-                    m = np.array([node.at(i).real() for i in range(node.size())])
-                return None if m is None else np.asarray(m, np.float64)
+            except cv2.error:
+                m = None
+            return _BAD if m is None else np.asarray(m, np.float64)
+        if node.isSeq():
+            return _read_seq(node)
+        if node.isReal() or node.isInt():
             return np.array([[node.real()]])
+        return _BAD
     return None
+
+
+_BAD = np.full((1, 1), np.nan)
+
+
+def _read_seq(node) -> np.ndarray:
+    items = [node.at(i) for i in range(node.size())]
+    if items and all(it.isReal() or it.isInt() for it in items):
+        return np.array([[it.real() for it in items]], np.float64)
+    if items and all(it.isSeq() for it in items):
+        rows = [_read_seq(it) for it in items]
+        if all(r.shape == rows[0].shape and r.shape[0] == 1 for r in rows):
+            return np.vstack(rows)
+    return _BAD
 
 
 def _read_size(fs, path) -> tuple[int, int]:
