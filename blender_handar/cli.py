@@ -20,6 +20,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("calibrate", "calibrate one camera or a stereo pair from chessboard or ChArUco images"),
     "sources": ("sources", "probe a frame source (cameras, videos, image globs, a session) and show what it yields"),
     "detect": ("detect", "find hands in images: posture, extended fingers, palm centre and fingertips (JSON with --json)"),
+    "track": ("track", "track hands in 3D from stereo pairs and write the palm pose per frame (tracking.jsonl)"),
+    "bench": ("bench", "time the tracking pipeline per stage and report stereo pairs per second (one thread)"),
 }
 
 
