@@ -22,8 +22,8 @@ STEREO = DATA / "opencv_stereo"
 NAME = "handar_dev_addon"
 
 pytestmark = pytest.mark.blender
-bpy = pytest.importorskip("bpy", reason="the bpy module is part of the pinned environment (requirements.txt)")
-import addon_utils  # noqa: E402  (ships with bpy)
+import bpy  # noqa: E402  (pinned in requirements.txt; a missing bpy must fail, not skip)
+import addon_utils  # noqa: E402  (on sys.path once bpy is imported)
 
 
 def _purge_modules():
@@ -218,11 +218,10 @@ def test_root_package_imports_without_bpy(link_dir):
         "try:\n    m.register()\nexcept RuntimeError as e:\n    print('register:', e)\n"
         "m.unregister()\n"
         f"from {NAME}.blender_handar import calibrate, calibration\n"
+        # with sys.modules['bpy'] = None any `import bpy` in the core would have raised ImportError here
         "print('core ok', calibrate.BoardSpec('chessboard', 9, 6, 0.025).describe())\n"
-        "print('bpy loaded:', any(k == 'bpy' and v is not None for k, v in sys.modules.items()))\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=link_dir)
     assert proc.returncode == 0, proc.stderr
     assert "register: HandAR's add-on layer needs Blender" in proc.stdout
     assert "core ok chessboard 9x6" in proc.stdout
-    assert "bpy loaded: False" in proc.stdout
