@@ -60,5 +60,5 @@ class HANDAR_PT_main(Panel):
             box.label(text=line, icon=("CHECKMARK" if ok else "ERROR") if i == 0 else "NONE")
         layout.operator("handar.calibrate", icon="CAMERA_DATA")
         col = layout.column(align=True)
-        col.label(text=f"Cameras: {prefs.bl_rna.properties['camera_mode'].enum_items[prefs.camera_mode].name}")
-        col.label(text=f"Anchor: {prefs.bl_rna.properties['anchor_hand'].enum_items[prefs.anchor_hand].name}")
+        col.prop(prefs, "camera_mode", text="Cameras")
+        col.prop(prefs, "anchor_hand", text="Anchor")

@@ -175,7 +175,7 @@ def test_panel_shows_status_and_calibrate_button(addon, tmp_path):
     log = _draw_panel()
     assert ("label", "Not calibrated", "ERROR") in log
     assert ("operator", "handar.calibrate") in log
-    assert ("label", "Cameras: Two Cameras", "NONE") in log and ("label", "Anchor: Left Hand", "NONE") in log
+    assert ("prop", "camera_mode") in log and ("prop", "anchor_hand") in log  # editable from the panel
 
     addon.prefs.calibration_path = str(tmp_path / "gone.yml")
     assert ("label", "Calibration file missing:", "ERROR") in _draw_panel()
