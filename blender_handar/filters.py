@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .pose import quat_angle, quat_mul, slerp
+from .pose import quat_mul, slerp
 
 
 def _alpha(cutoff: float, dt: float) -> float:
@@ -61,8 +61,9 @@ class OneEuroFilter:
 
 
 class OneEuroQuaternion:
-    """One Euro filter on a unit quaternion (w, x, y, z): the speed is the angular speed (rad/s) between
-    consecutive inputs, the update is ``slerp(previous, new, alpha)``; q and -q are treated as the same rotation."""
+    """One Euro filter on a unit quaternion (w, x, y, z). The speed is the norm of the low-passed angular velocity
+    VECTOR (rad/s, from the relative rotation between consecutive inputs), so noise at rest averages out as it does
+    for positions; the update is ``slerp(previous, new, alpha)``; q and -q are the same rotation."""
 
     def __init__(self, params: OneEuroParams | None = None, **kw):
         self.p = params or OneEuroParams(**kw)
@@ -71,7 +72,7 @@ class OneEuroQuaternion:
     def reset(self):
         self.q = None
         self.raw = None
-        self.w = 0.0
+        self.w = np.zeros(3)
         self.t = None
 
     def __call__(self, q, t: float):
@@ -86,11 +87,16 @@ class OneEuroQuaternion:
         if dt <= 0:
             dt = 1e-3
         self.t = float(t)
-        w = quat_angle(self.raw, q) / dt
+        rel = quat_mul(np.array([self.raw[0], -self.raw[1], -self.raw[2], -self.raw[3]]), q)  # raw^-1 * q
+        if rel[0] < 0:
+            rel = -rel
+        sin_half = float(np.linalg.norm(rel[1:]))
+        angle = 2.0 * math.atan2(sin_half, rel[0])
+        w = (rel[1:] / sin_half * angle / dt) if sin_half > 1e-12 else np.zeros(3)
         self.raw = q
         a_d = _alpha(self.p.d_cutoff, dt)
         self.w = a_d * w + (1 - a_d) * self.w
-        a = _alpha(self.p.min_cutoff + self.p.beta * self.w, dt)
+        a = _alpha(self.p.min_cutoff + self.p.beta * float(np.linalg.norm(self.w)), dt)
         self.q = slerp(self.q, q, a)
         return self.q.copy()
 

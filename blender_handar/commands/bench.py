@@ -241,3 +241,40 @@ def run(args) -> int:
         print(f"stereo pairs per second: {out['pairs_per_second']:.0f}   (pose found in "
               f"{100 * out['pose_rate']:.0f} % of pairs)")
     return 0
+
+
+def truth_hands(calib, truth, posture="open", right_offset_px=0.0):
+    """Perception-like hands (left, right) from the procedural ground truth: exact projections of the palm centre
+    and fingertips (thumb first). ``right_offset_px`` moves the right palm centre along its row, as a distance
+    transform does when the silhouette differs between the views. For tests and for timing stereo alone."""
+    import types
+
+    import cv2
+    import numpy as np
+
+    T = truth["camera_from_palm"]
+    Tr = truth["camera_from_palm_right"]
+    out = []
+    for side, M, K, D in (("left", T, calib.K1, calib.D1), ("right", Tr, calib.K2, calib.D2)):
+        def proj(P):
+            P = np.asarray(P, np.float64).reshape(-1, 3)
+            return cv2.projectPoints(P, np.zeros(3), np.zeros(3), K, D)[0].reshape(-1, 2)
+
+        # points in this camera: palm-frame -> camera via M
+        Tinv_l = np.linalg.inv(T)
+        pc_palm = np.zeros(3)
+        tips_palm = (Tinv_l[:3, :3] @ np.asarray(truth["fingertips_m"]).T).T + Tinv_l[:3, 3]
+        to_cam = lambda P: (M[:3, :3] @ np.asarray(P).T).T + M[:3, 3]  # noqa: E731
+        pc = proj(to_cam(pc_palm[None]))[0]
+        if side == "right":
+            pc = pc + np.array([right_offset_px, 0.0])
+        tips = proj(to_cam(tips_palm))
+        z = to_cam(pc_palm[None])[0, 2]
+        r = truth["palm_radius_m"] * float(K[0, 0]) / z
+        d2 = proj(to_cam(np.array([[0.0, 0.05, 0.0]])))[0] - proj(to_cam(pc_palm[None]))[0]
+        out.append(types.SimpleNamespace(
+            palm_center=(float(pc[0]), float(pc[1])), palm_radius=float(r), fingertips=[tuple(p) for p in tips],
+            thumb_index=0, valleys=[], posture=posture, extended_fingers=5 if posture == "open" else 1,
+            confidence=0.9, handedness="right", direction=tuple(d2 / np.linalg.norm(d2)),
+            bbox=(0, 0, 1, 1), area=1.0))
+    return out[0], out[1]

@@ -1,0 +1,68 @@
+"""One Euro filter (position and quaternion) and posture hysteresis."""
+
+import numpy as np
+
+from blender_handar.filters import (OneEuroFilter, OneEuroParams, OneEuroQuaternion, PoseFilter,
+                                    PostureHysteresis)
+from blender_handar.pose import matrix_from_quat, quat_angle, quat_from_matrix, quat_mul
+
+
+def test_one_euro_reduces_jitter_at_rest():
+    rng = np.random.default_rng(0)
+    f = OneEuroFilter(OneEuroParams(min_cutoff=0.5, beta=8.0, d_cutoff=1.0))
+    x0 = np.array([0.02, -0.01, 0.5])
+    raw = x0 + rng.normal(0, 0.002, (300, 3))   # 2 mm noise per axis at 30 fps
+    out = np.array([f(x, i / 30.0) for i, x in enumerate(raw)])
+    raw_rms = np.sqrt(np.mean(np.sum((raw[60:] - x0) ** 2, axis=1)))
+    out_rms = np.sqrt(np.mean(np.sum((out[60:] - x0) ** 2, axis=1)))
+    assert out_rms < raw_rms / 3
+
+
+def test_one_euro_follows_motion_with_less_lag_than_a_fixed_low_pass():
+    t = np.arange(120) / 30.0
+    x = np.column_stack([0.3 * t, np.zeros_like(t), np.full_like(t, 0.5)])   # 0.3 m/s ramp
+    fast = OneEuroFilter(min_cutoff=0.5, beta=8.0)
+    slow = OneEuroFilter(min_cutoff=0.5, beta=0.0)                           # beta 0: plain low-pass
+    lag_fast = x[-1, 0] - [fast(p, s) for p, s in zip(x, t)][-1][0]
+    lag_slow = x[-1, 0] - [slow(p, s) for p, s in zip(x, t)][-1][0]
+    assert 0 <= lag_fast < lag_slow / 3
+    assert lag_fast < 0.01                                                   # < 1 cm behind at 0.3 m/s
+
+
+def test_quaternion_filter_smooths_and_ignores_the_sign():
+    rng = np.random.default_rng(1)
+    q0 = np.array([0.9, 0.1, -0.3, 0.2]); q0 /= np.linalg.norm(q0)
+    f = OneEuroQuaternion(min_cutoff=0.5, beta=1.0)
+    raw_err, out_err = [], []
+    for i in range(300):
+        w = rng.normal(0, np.radians(1.0), 3)                                # ~1.7 deg noise
+        dq = np.concatenate([[1.0], 0.5 * w]); dq /= np.linalg.norm(dq)
+        q = quat_mul(q0, dq) * (-1 if i % 2 else 1)                           # sign flips every frame
+        out = f(q, i / 30.0)
+        if i >= 60:
+            raw_err.append(quat_angle(q, q0))
+            out_err.append(quat_angle(out, q0))
+    assert np.sqrt(np.mean(np.square(out_err))) < np.sqrt(np.mean(np.square(raw_err))) / 2.5
+
+
+def test_pose_filter_keeps_a_rigid_pose():
+    f = PoseFilter()
+    T = np.eye(4)
+    T[:3, :3] = matrix_from_quat([0.8, 0.2, 0.1, -0.4])
+    T[:3, 3] = [0.1, 0.0, 0.4]
+    for i in range(5):
+        out = f(T, i / 30)
+    assert np.allclose(out, T, atol=1e-9)
+    assert np.allclose(out[:3, :3].T @ out[:3, :3], np.eye(3), atol=1e-12)
+    assert quat_from_matrix(out[:3, :3]).shape == (4,)
+
+
+def test_posture_hysteresis_needs_consecutive_frames():
+    h = PostureHysteresis(enter_frames=3, enter_confidence=0.5, stay_confidence=0.3)
+    seq = ["open"] * 4 + ["grab"] * 2 + ["open"] + ["grab"] * 2 + ["grab"] + ["open"] * 2
+    out = [h.update(p, 0.9) for p in seq]
+    assert out == ["open"] * 4 + ["open"] * 2 + ["open"] + ["open"] * 2 + ["grab"] + ["grab"] * 2
+    # weak observations of another posture never switch
+    h.reset()
+    h.update("point", 0.9)
+    assert [h.update("grab", 0.4) for _ in range(10)][-1] == "point"

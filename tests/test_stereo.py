@@ -1,0 +1,129 @@
+"""Stereo on exact geometry: point rectification and triangulation through a real (rotated, distorted) rig,
+association with the depth gate, and the dense palm plane that makes the palm centre consistent."""
+
+import cv2
+import numpy as np
+import pytest
+
+from blender_handar.calibration import StereoCalibration
+from blender_handar.commands.bench import hand_template, ideal_rig, planar_hand_pair, pose_matrix, truth_hands
+from blender_handar.pose import angle_deg, unrectify_points
+from blender_handar.stereo import (StereoRig, StereoSettings, associate, dense_palm_disparity, fit_disparity_plane,
+                                   plane_from_disparity, stereo_hand)
+
+
+def raw_rig(distortion=True):
+    K1 = np.array([[610.0, 0, 318], [0, 612, 244], [0, 0, 1]])
+    K2 = np.array([[598.0, 0, 325], [0, 600, 236], [0, 0, 1]])
+    D1 = np.array([[-0.12, 0.05, 0.001, -0.0005, 0.0]]) if distortion else np.zeros((1, 5))
+    D2 = np.array([[-0.10, 0.03, -0.0008, 0.0004, 0.0]]) if distortion else np.zeros((1, 5))
+    R = cv2.Rodrigues(np.radians([1.5, -2.0, 0.8]))[0]
+    T = np.array([[-0.061], [0.0015], [0.002]])
+    return StereoCalibration(K1, D1, K2, D2, R, T, (640, 480))
+
+
+def project(cal, X, side):
+    X = np.asarray(X, np.float64).reshape(-1, 3)
+    if side == "left":
+        return cv2.projectPoints(X, np.zeros(3), np.zeros(3), cal.K1, cal.D1)[0].reshape(-1, 2)
+    rvec = cv2.Rodrigues(cal.R)[0]
+    return cv2.projectPoints(X, rvec, cal.T, cal.K2, cal.D2)[0].reshape(-1, 2)
+
+
+def test_triangulation_through_a_distorted_rotated_rig_is_exact():
+    cal = raw_rig()
+    rig = StereoRig(cal)
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(-0.12, 0.12, 40), rng.uniform(-0.1, 0.1, 40), rng.uniform(0.25, 0.8, 40)])
+    pl = rig.rectify_points("left", project(cal, X, "left"))
+    pr = rig.rectify_points("right", project(cal, X, "right"))
+    assert np.max(np.abs(pl[:, 1] - pr[:, 1])) < 0.01            # rectified: same rows
+    Xr = rig.triangulate(pl, pl[:, 0] - pr[:, 0])
+    Xl = unrectify_points(Xr, rig.R1)
+    assert np.max(np.linalg.norm(Xl - X, axis=1)) < 2e-5          # < 0.02 mm
+    # and back to raw left pixels
+    assert np.max(np.abs(rig.unrectify_left(pl) - project(cal, X, "left"))) < 0.01
+
+
+def test_rectified_identity_rig_and_bad_rectified_flag():
+    cal = ideal_rig()
+    rig = StereoRig(cal, rectified_input=True)
+    assert rig.rectified_input and np.allclose(rig.R1, np.eye(3)) and abs(rig.B - 0.06) < 1e-12
+    X = rig.triangulate([[320 + 60, 240]], [72.0])[0]
+    assert np.allclose(X, [0.05, 0, 0.5])
+
+
+def test_association_uses_rows_size_and_the_depth_gate():
+    from types import SimpleNamespace as H
+
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    st = StereoSettings()
+    hand_l = H(palm_center=(300, 200), palm_radius=40, posture="open", extended_fingers=5)
+    hand_r = H(palm_center=(228, 201), palm_radius=41, posture="open", extended_fingers=5)   # d = 72 -> 0.5 m
+    wall_l = H(palm_center=(500, 300), palm_radius=90, posture="other", extended_fingers=0)
+    wall_r = H(palm_center=(490, 300), palm_radius=90, posture="other", extended_fingers=0)  # d = 10 -> 3.6 m
+    pairs = associate(rig, [hand_l, wall_l], [wall_r, hand_r], st)
+    assert [(i, j) for i, j, *_ in pairs] == [(0, 1)]
+    off_row = H(palm_center=(228, 260), palm_radius=40, posture="open", extended_fingers=5)
+    assert associate(rig, [hand_l], [off_row], st) == []
+    tiny = H(palm_center=(228, 200), palm_radius=10, posture="open", extended_fingers=5)
+    assert associate(rig, [hand_l], [tiny], st) == []
+
+
+@pytest.mark.parametrize("angles", [(0, 0, 0), (30, 0, 0), (0, 40, 10), (-35, 20, -15)])
+def test_dense_palm_plane_recovers_a_tilted_palm(angles):
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    T = pose_matrix([0.02, 0.01, 0.5], *angles)
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template())
+    # the right palm centre is 4 px off along its row (silhouettes differ between views): the plane fixes it
+    hl, hr = truth_hands(cal, truth, right_offset_px=4.0)
+    pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
+    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings())
+    assert sh.plane_inliers > 100
+    n = sh.plane_normal
+    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 1.5
+    assert np.linalg.norm(sh.palm_center - truth["palm_center_m"]) < 0.002    # naive triangulation: ~30 mm off
+    naive = rig.triangulate(pl, pl[0] - pr[0])[0]
+    assert np.linalg.norm(naive - truth["palm_center_m"]) > 0.015
+    tips = [p for p in sh.fingertips if p is not None]
+    assert len(tips) == 5
+    assert max(np.linalg.norm(a - b) for a, b in zip(sh.fingertips, truth["fingertips_m"])) < 1e-3
+
+
+def test_dense_palm_plane_through_a_rotated_rig_is_reported_unrectified():
+    cal = raw_rig(distortion=False)   # rendering by homography: no distortion, but a rotated, offset right camera
+    rig = StereoRig(cal)
+    T = pose_matrix([0.0, 0.02, 0.45], 20, -25, 5)
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template())
+    hl, hr = truth_hands(cal, truth)
+    pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
+    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings())
+    n = unrectify_points(sh.plane_normal, rig.R1)
+    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 2.0
+    assert np.linalg.norm(unrectify_points(sh.palm_center, rig.R1) - truth["palm_center_m"]) < 0.003
+
+
+def test_disparity_plane_conversion_is_exact():
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    n = np.array([0.3, -0.2, -0.93]); n /= np.linalg.norm(n)
+    P0 = np.array([0.02, -0.01, 0.5])
+    uv = np.array([[u, v] for u in range(280, 360, 8) for v in range(200, 280, 8)], float)
+    rays = np.column_stack([(uv[:, 0] - 320) / 600, (uv[:, 1] - 240) / 600, np.ones(len(uv))])
+    s = (P0 @ n) / (rays @ n)
+    X = rays * s[:, None]
+    d = 600 * 0.06 / X[:, 2]
+    coef, inl = fit_disparity_plane(np.column_stack([uv, d]), 0.1)
+    assert inl.all()
+    point, normal = plane_from_disparity(rig, coef)
+    assert angle_deg(normal, n) < 1e-6 or angle_deg(-normal, n) < 1e-6
+    assert abs((point - P0) @ normal) < 1e-9
+
+
+def test_dense_disparity_is_empty_on_a_textureless_region():
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    flat = np.full((480, 640, 3), 128, np.uint8)
+    assert len(dense_palm_disparity(rig, flat, flat, (320, 240), 40, 72, StereoSettings())) == 0

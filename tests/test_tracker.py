@@ -1,0 +1,180 @@
+"""The Tracker's state machine with a scripted detector on exact geometry: pose recovery, identities, roles,
+posture hysteresis, hold-then-lost timing, independent mode, the worker thread and the JSON contract."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from blender_handar.commands.bench import hand_template, ideal_rig, planar_hand_pair, pose_matrix, truth_hands
+from blender_handar.pose import angle_deg, rotation_angle_deg
+from blender_handar.tracker import FrameResult, Tracker, TrackerSettings, TrackerThread
+
+FPS = 30.0
+FLAT = np.full((480, 640, 3), 100, np.uint8)   # no texture: the plane comes from the sparse features
+
+
+class Scripted:
+    """A detector that returns the hands scripted for each call (left and right detectors are separate)."""
+
+    def __init__(self, script):
+        self.script = list(script)
+        self.calls = 0
+
+    def detect(self, image):
+        hands = self.script[self.calls] if self.calls < len(self.script) else []
+        self.calls += 1
+        return list(hands)
+
+    def reset(self):
+        pass
+
+
+def hands_at(cal, position, posture="open", angles=(0, 0, 0)):
+    _, _, truth = planar_hand_pair(cal, pose_matrix(position, *angles), template=TEMPLATE, bg=FLAT)
+    hl, hr = truth_hands(cal, truth, posture=posture)
+    return hl, hr, truth
+
+
+TEMPLATE = hand_template()
+
+
+def make_tracker(frames_l, frames_r, **kw):
+    cal = ideal_rig()
+    return Tracker(cal, TrackerSettings(**kw), detector=(Scripted(frames_l), Scripted(frames_r)))
+
+
+def test_pose_is_recovered_exactly_from_sparse_features():
+    cal = ideal_rig()
+    hl, hr, truth = hands_at(cal, [0.03, -0.02, 0.45], angles=(25, -20, 10))
+    tr = make_tracker([[hl]], [[hr]])
+    res = tr.process(FLAT, FLAT, 0.0)
+    a = res.anchor
+    assert a is not None and a.state == "tracking" and a.posture == "open"
+    T = np.array(a.camera_from_palm)
+    assert np.linalg.norm(T[:3, 3] - truth["palm_center_m"]) < 1e-4
+    assert angle_deg(T[:3, 2], truth["palm_normal"]) < 0.5          # +Z out of the palm, towards the camera
+    assert rotation_angle_deg(T, truth["camera_from_palm"]) < 3.0   # +Y from the fingers' mean direction
+    assert len(a.fingertips_m) == 5
+    assert max(np.linalg.norm(np.array(p) - q) for p, q in zip(a.fingertips_m, truth["fingertips_m"])) < 1e-4
+
+
+def test_dense_plane_on_textured_views_gives_the_pose():
+    cal = ideal_rig()
+    T0 = pose_matrix([0.0, 0.0, 0.5], -20, 30, 0)
+    left, right, truth = planar_hand_pair(cal, T0, template=TEMPLATE)
+    hl, hr = truth_hands(cal, truth, right_offset_px=5.0)    # inconsistent palm centres
+    tr = make_tracker([[hl]], [[hr]])
+    a = tr.process(left, right, 0.0).anchor
+    T = np.array(a.camera_from_palm)
+    assert np.linalg.norm(T[:3, 3] - truth["palm_center_m"]) < 0.003
+    assert angle_deg(T[:3, 2], truth["palm_normal"]) < 1.5
+
+
+def test_hold_then_lost_then_dropped():
+    cal = ideal_rig()
+    hl, hr, _ = hands_at(cal, [0.0, 0.0, 0.5])
+    n_seen = 5
+    tr = make_tracker([[hl]] * n_seen, [[hr]] * n_seen, hold_s=0.2, forget_s=0.5)
+    states = []
+    for i in range(30):
+        res = tr.process(FLAT, FLAT, i / FPS)
+        states.append(res.hands[0].state if res.hands else None)
+        if res.hands and res.hands[0].state == "held":
+            assert res.hands[0].camera_from_palm is not None and res.hands[0].role == "anchor"
+        if res.hands and res.hands[0].state == "lost":
+            assert res.hands[0].camera_from_palm is None
+    # last seen at t = 4/30: held while age <= 0.2 s (6 frames), lost while age <= 0.5 s, then gone
+    assert states[:5] == ["tracking"] * 5
+    assert states[5:11] == ["held"] * 6
+    assert states[11:20] == ["lost"] * 9
+    assert all(s is None for s in states[20:])
+
+
+def test_identities_roles_and_hysteresis():
+    cal = ideal_rig()
+    a_l, a_r, _ = hands_at(cal, [-0.08, 0.0, 0.45])                    # open, on the left: the anchor
+    p_l, p_r, _ = hands_at(cal, [0.09, 0.02, 0.40], posture="point")    # pointing hand on the right
+    g_l, g_r, _ = hands_at(cal, [-0.08, 0.0, 0.45], posture="grab")     # the anchor closes briefly
+    script_l = [[a_l]] * 3 + [[a_l, p_l]] * 3 + [[g_l, p_l]] * 2 + [[a_l, p_l]] * 2 + [[g_l, p_l]] * 4
+    script_r = [[a_r]] * 3 + [[p_r, a_r]] * 3 + [[p_r, g_r]] * 2 + [[a_r, p_r]] * 2 + [[g_r, p_r]] * 4
+    tr = make_tracker(script_l, script_r, posture_enter_frames=3)
+    results = [tr.process(FLAT, FLAT, i / FPS) for i in range(len(script_l))]
+    anchor_ids = {r.anchor.id for r in results}
+    assert len(anchor_ids) == 1                                        # same identity throughout
+    assert all(r.pointer is not None for r in results[3:])
+    assert len({r.pointer.id for r in results[3:]}) == 1 and results[3].pointer.id not in anchor_ids
+    postures = [r.anchor.posture for r in results]
+    assert postures[:12] == ["open"] * 12                              # 2 grab frames: debounced
+    assert postures[12:] == ["grab", "grab"]                            # the 3rd grab frame in a row switches
+    assert all(r.anchor.role == "anchor" for r in results)              # keeps the role while visible
+
+
+def test_anchor_side_setting_picks_between_two_open_hands():
+    cal = ideal_rig()
+    l_l, l_r, _ = hands_at(cal, [-0.08, 0.0, 0.45])
+    r_l, r_r, _ = hands_at(cal, [0.09, 0.0, 0.45])
+    for l_l.handedness, r_l.handedness in (("unknown", "unknown"),):
+        for side, expect_x in (("left", -0.08), ("right", 0.09)):
+            tr = make_tracker([[l_l, r_l]], [[l_r, r_r]], anchor_hand=side)
+            a = tr.process(FLAT, FLAT, 0.0).anchor
+            assert abs(a.palm_center_m[0] - expect_x) < 1e-3
+
+
+def test_independent_mode_carries_nothing():
+    cal = ideal_rig()
+    a_l, a_r, _ = hands_at(cal, [0.0, 0.0, 0.45])
+    g_l, g_r, _ = hands_at(cal, [0.0, 0.0, 0.45], posture="grab")
+    script_l = [[a_l], [a_l], [g_l], []]
+    script_r = [[a_r], [a_r], [g_r], []]
+    cal = ideal_rig()
+    tr = Tracker(cal, TrackerSettings(), independent=True, detector=(Scripted(script_l), Scripted(script_r)))
+    res = [tr.process(FLAT, FLAT, i / FPS) for i in range(4)]
+    assert [r.hands[0].id for r in res[:3]] == [1, 1, 1]
+    assert res[2].hands[0].posture == "grab"                          # no hysteresis
+    assert res[3].hands == []                                           # no hold
+
+
+def test_smoothing_reduces_jitter_of_noisy_detections():
+    cal = ideal_rig()
+    rng = np.random.default_rng(0)
+    hl, hr, truth = hands_at(cal, [0.0, 0.0, 0.45], angles=(10, 10, 0))
+    import copy
+
+    script_l, script_r = [], []
+    for _ in range(90):
+        a, b = copy.copy(hl), copy.copy(hr)
+        a.fingertips = [tuple(np.array(p) + rng.normal(0, 0.7, 2)) for p in hl.fingertips]
+        b.fingertips = [tuple(np.array(p) + rng.normal(0, 0.7, 2)) for p in hr.fingertips]
+        a.palm_center = tuple(np.array(hl.palm_center) + rng.normal(0, 0.7, 2))
+        b.palm_center = tuple(np.array(hr.palm_center) + rng.normal(0, 0.7, 2))
+        script_l.append([a])
+        script_r.append([b])
+    tr = make_tracker(script_l, script_r)
+    res = [tr.process(FLAT, FLAT, i / FPS).anchor for i in range(90)]
+    raw = np.array([np.array(r.raw_camera_from_palm)[:3, 3] for r in res[30:]])
+    out = np.array([np.array(r.camera_from_palm)[:3, 3] for r in res[30:]])
+    jit = lambda p: np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, axis=1)))  # noqa: E731
+    assert jit(out) < jit(raw) / 2
+
+
+def test_json_contract_and_worker_thread():
+    cal = ideal_rig()
+    hl, hr, _ = hands_at(cal, [0.0, 0.0, 0.45])
+    tr = make_tracker([[hl]] * 50, [[hr]] * 50)
+    frames = [(FLAT, FLAT, i / FPS) for i in range(50)]
+    seen = []
+    worker = TrackerThread(iter(frames), tr, on_result=seen.append).start()
+    worker.join(30)
+    assert worker.error is None and not worker.running
+    latest = worker.latest()
+    assert isinstance(latest, FrameResult) and latest.frame == 49 and len(seen) == 50
+    line = json.loads(json.dumps(latest.to_json()))
+    assert set(line) == {"frame", "time", "hands"}
+    h = line["hands"][0]
+    for key in ("id", "role", "posture", "extended_fingers", "confidence", "palm_center_px", "palm_center_m",
+                "fingertips_m", "palm_normal", "camera_from_palm", "state"):
+        assert key in h
+    assert h["role"] == "anchor" and h["state"] == "tracking"
+    assert np.array(h["camera_from_palm"]).shape == (4, 4) and len(h["palm_center_px"]) == 2
