@@ -244,7 +244,9 @@ def _subpix_window(points: np.ndarray, cap: int = 11) -> int:
 
 
 def _refine(gray, pts):
-    win = _subpix_window(pts)
+    # OpenCV's 11 suits VGA; high-resolution photos have proportionally wider (blurrier) edges
+    cap = max(11, int(round(11 * max(gray.shape) / 800)))
+    win = _subpix_window(pts, cap)
     return cv2.cornerSubPix(gray, np.ascontiguousarray(pts, np.float32).reshape(-1, 1, 2), (win, win), (-1, -1),
                             _SUBPIX_CRITERIA)
 

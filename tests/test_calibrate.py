@@ -227,6 +227,25 @@ def test_fixed_intrinsics_from_a_file(stereo_run, tmp_path):
     assert again["intrinsics_from"] == [str(out)]
 
 
+def test_high_resolution_images_scale_the_intrinsics(tmp_path):
+    """Photos above 1600 px are searched downscaled and refined at full resolution: the same views enlarged 2.6x
+    give K scaled by 2.6 (pixel centres: c' = 2.6 (c + 0.5) - 0.5)."""
+    s = 2.6
+    names = [f"left0{i}.jpg" for i in range(1, 7)]
+    for n in names:
+        g = cv2.imread(str(STEREO / n), 0)
+        cv2.imwrite(str(tmp_path / n), cv2.resize(g, None, fx=s, fy=s, interpolation=cv2.INTER_CUBIC))
+    small = _json(run_handar("calibrate", *CHESS, "--left", str(STEREO / "left0[1-6].jpg"), "--fix-aspect",
+                             "--out", tmp_path / "a.yml", "--json"))
+    big = _json(run_handar("calibrate", *CHESS, "--left", str(tmp_path / "left*.jpg"), "--fix-aspect",
+                           "--out", tmp_path / "b.yml", "--json"))
+    Ks, Kb = np.array(small["cameras"][0]["K"]), np.array(big["cameras"][0]["K"])
+    assert big["cameras"][0]["image_size"] == [1664, 1248] and big["images_used"] == 6
+    assert Kb[0, 0] == pytest.approx(s * Ks[0, 0], rel=0.005)
+    assert abs(Kb[0, 2] - (s * (Ks[0, 2] + 0.5) - 0.5)) < 2 * s and abs(Kb[1, 2] - (s * (Ks[1, 2] + 0.5) - 0.5)) < 2 * s
+    assert big["rms"] < s * 0.45
+
+
 # ------------------------------------------------------------------------------------------------ bad input
 @pytest.fixture(scope="module")
 def bad_dirs(tmp_path_factory):

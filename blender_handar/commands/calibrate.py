@@ -110,6 +110,8 @@ def run(args) -> int:
         print(f"skipped {name}: {reason}", file=sys.stderr)
     result.save(out)
     if args.json:
+        if not args.quiet:  # the readable report (per-view errors, outliers) for a human watching stderr
+            print(result.report(), file=sys.stderr)
         data = result.to_json()
         data["out"] = str(out)
         print(json.dumps(data))
