@@ -1,0 +1,291 @@
+"""Render a synthetic stereo session (a :class:`blender_handar.synth_plan.SessionPlan`) with Blender into a session
+folder with ground truth. Hands (and the face-like distractor) are rendered with a transparent film, composited
+over procedural backgrounds, optionally distorted with an OpenCV post-warp, and labelled with an exact per-pixel
+mask from a flat-colour ID render (label 0 background, 1 left hand, 2 right hand, 3 distractor)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import postures as P
+from .. import synth_gt as G
+from .. import synth_plan as SP
+from ..fileio import JsonLinesWriter, write_json_atomic
+from ..session import SessionWriter
+from ..synth_backgrounds import make_background
+
+ID_COLORS = {"left": (1.0, 0.0, 0.0, 1.0), "right": (0.0, 1.0, 0.0, 1.0), "distractor": (0.0, 0.0, 1.0, 1.0)}
+LABELS = {"left": 1, "right": 2, "distractor": 3}
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Blender prints "Saved: ..." on fd 1 for every render; keep our stdout clean."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _labels_from_ids(img_bgra: np.ndarray) -> np.ndarray:
+    b, g, r, a = (img_bgra[..., i].astype(np.int16) for i in range(4))
+    lab = np.zeros(img_bgra.shape[:2], np.uint8)
+    on = a > 127
+    lab[on & (r > 127) & (g < 128) & (b < 128)] = LABELS["left"]
+    lab[on & (g > 127) & (r < 128) & (b < 128)] = LABELS["right"]
+    lab[on & (b > 127) & (r < 128) & (g < 128)] = LABELS["distractor"]
+    return lab
+
+
+class Renderer:
+    def __init__(self, plan: SP.SessionPlan, log=None):
+        import bpy  # noqa: F401  (fail here, clearly, if bpy is missing)
+
+        from . import hand_model as H
+        from . import scene as S
+
+        self.H, self.S = H, S
+        self.plan = plan
+        o = plan.options
+        self.o = o
+        self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.cal = SP.rig(o)
+        self.Kc, self.canvas, self.margin = SP.canvas_for(self.cal)
+        self.scene = S.reset()
+        S.configure_render(self.scene, o.engine, self.canvas, o.samples, o.seed)
+        rng = np.random.default_rng(o.seed + 7)
+        if o.engine != "workbench":
+            S.add_lights(self.scene, rng, plan.frames[0].light.get("strength", 1.0))
+        T = self.cal.T.ravel()
+        self.cam_left = S.add_camera(self.scene, "cam_left", self.Kc, self.canvas, np.eye(4))
+        self.cam_right = S.add_camera(self.scene, "cam_right", self.Kc, self.canvas, G.make_pose(self.cal.R, T))
+        self.materials = {}
+        self.hands = {}
+        self.shapes = {}
+        sides = sorted({h.side for f in plan.frames for h in f.hands})
+        for side in sides:
+            first = next(h for f in plan.frames for h in f.hands if h.side == side)
+            skin = H.make_material(f"skin_{side}", np.array(SP.SKIN_TONES[first.skin][1]) / 255.0, 0.55, 0.25)
+            nail = H.make_material(f"nail_{side}", (0.93, 0.80, 0.78), 0.3)
+            sleeve = H.make_material(f"sleeve_{side}", rng.uniform(0.05, 0.6, 3), 0.8)
+            self.materials[side] = (skin, nail, sleeve)
+            v, faces, mats = G.hand_mesh(first.angles, G.HandShape(size=first.size), side, plan.sleeves[side])
+            ob = H.create_hand_object(f"hand_{side}", v, faces, mats, [skin, nail, sleeve], subdiv=o.subdiv)
+            ob.color = ID_COLORS[side]
+            self.hands[side] = ob
+        self.face_objs = []
+        if plan.face is not None:
+            skin_i = int(rng.integers(len(SP.SKIN_TONES))) if o.skin is None else o.skin
+            fs = H.make_material("face_skin", np.array(SP.SKIN_TONES[skin_i][1]) / 255.0, 0.6, 0.25)
+            dark = H.make_material("face_dark", (0.08, 0.06, 0.05), 0.6)
+            self.face_objs = S.add_face_distractor(self.scene, fs, dark, plan.face["center_m"], plan.face["scale"])
+            for ob in self.face_objs:
+                ob.color = ID_COLORS["distractor"]
+        self._bg_cache: dict = {}
+        self._maps = None
+        if self.margin:
+            ideal = SP.ideal_coords(self.cal.K1, self.cal.D1, self.cal.image_size)
+            self._maps = (ideal[..., 0] + self.margin, ideal[..., 1] + self.margin)
+
+    # --------------------------------------------------------------------------------------------- per frame
+    def _background(self, index: int):
+        if index in self._bg_cache:
+            return self._bg_cache[index]
+        kind, seed, depth = self.plan.backgrounds[index]
+        W, H = self.canvas
+        f = float(self.cal.K1[0, 0])
+        shift = int(round(f * self.cal.baseline_m / depth))  # the wall is a plane at `depth`: stereo disparity
+        if kind == "none":
+            big = np.zeros((H, W + shift, 3), np.uint8)
+        else:
+            big = make_background(kind, (W + shift, H), np.random.default_rng(seed))
+        pair = (big[:, :W].copy(), big[:, shift:shift + W].copy(), shift)
+        self._bg_cache = {index: pair}
+        return pair
+
+    def _set_frame(self, fp: SP.FramePlan):
+        present = {h.side: h for h in fp.hands if h.present}
+        for side, ob in self.hands.items():
+            h = present.get(side)
+            ob.hide_render = h is None
+            if h is None:
+                continue
+            v, _, _ = G.hand_mesh(h.angles, G.HandShape(size=h.size), side, self.plan.sleeves[side])
+            self.H.update_hand_object(ob, G.transform(h.camera_from_palm, v))
+            self.H.set_material_color(self.materials[side][0], np.array(SP.SKIN_TONES[h.skin][1]) / 255.0)
+        for ob in self.face_objs:
+            ob.hide_render = not fp.face_visible
+
+    def _render_pair(self, tmp: str, fp: SP.FramePlan):
+        S, sc, o = self.S, self.scene, self.o
+        out = {}
+        with _quiet_stdout():
+            if o.engine == "workbench":
+                S.set_workbench_beauty(sc, fp.light["studio"], fp.light["rotate_z"])
+            for name, cam in (("left", self.cam_left), ("right", self.cam_right)):
+                out[name] = S.render_to(sc, cam, os.path.join(tmp, f"beauty_{name}.png"))
+            engine = sc.render.engine
+            sc.render.engine = "BLENDER_WORKBENCH"
+            S.set_workbench_ids(sc)
+            for name, cam in (("left", self.cam_left), ("right", self.cam_right)):
+                out["id_" + name] = S.render_to(sc, cam, os.path.join(tmp, f"id_{name}.png"))
+            sc.render.engine = engine
+        return out
+
+    def _finish(self, rgba, bg, labels, fp, frame, view):
+        import cv2
+
+        o = self.o
+        a = rgba[..., 3:4].astype(np.float32) / 255.0
+        img = rgba[..., :3].astype(np.float32) * a + bg.astype(np.float32) * (1.0 - a)
+        img *= fp.light["gain"]
+        img *= np.array(fp.light["wb"], np.float32)[None, None, :]
+        if self._maps is not None:
+            img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            labels = cv2.remap(labels, self._maps[0], self._maps[1], cv2.INTER_NEAREST,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        if o.noise > 0:
+            rng = np.random.default_rng([o.seed, frame, 0 if view == "left" else 1])
+            img += rng.normal(0.0, o.noise, img.shape).astype(np.float32)
+        return np.clip(img + 0.5, 0, 255).astype(np.uint8), labels
+
+    # -------------------------------------------------------------------------------------------------- GT
+    def hand_record(self, h: SP.HandState, labels: dict, fp: SP.FramePlan) -> dict:
+        cal = self.cal
+        M = h.camera_from_palm
+        shape = G.HandShape(size=h.size)
+        pts = G.palm_points(h.angles, shape, h.side)
+        centre = M[:3, 3]
+        tips = G.transform(M, pts["fingertips"])
+        ext = P.extended_from_angles(h.angles)
+        W, H = cal.image_size
+        rec = {
+            "side": h.side, "role": h.role, "posture": P.gt_name(h.posture_key),
+            "open_style": P.open_style(h.posture_key), "posture_key": h.posture_key,
+            "transition": bool(h.posture_info["transition"]),
+            "posture_from": P.gt_name(h.posture_info["from"]), "posture_to": P.gt_name(h.posture_info["to"]),
+            "posture_blend": h.posture_info["blend"],
+            "extended_fingers": int(sum(ext)), "extended": list(ext),
+            "palm_center_m": G.r6(centre), "fingertips_m": G.r6(tips), "palm_normal": G.r6(M[:3, 2]),
+            "camera_from_palm": G.r6(M), "palm_center_px": {}, "fingertips_px": {},
+            "palm_center_px_ideal": {}, "fingertips_px_ideal": {},
+            "fingertips_visible": {}, "palm_center_visible": {}, "bbox_px": {}, "area_px": {},
+            "skin": int(h.skin), "skin_name": SP.SKIN_TONES[h.skin][0], "hand_size": round(h.size, 4),
+            "palm_width_m": round(shape.palm_width_m, 5), "distance_m": round(float(np.linalg.norm(centre)), 5),
+            "sleeve": bool(self.plan.sleeves[h.side]),
+        }
+        if h.role == "pointer":
+            rec["grab_point_m"] = G.r6(G.transform(M, pts["grab_point"][None])[0])
+        allpts = np.vstack([centre[None], tips])
+        visible = True
+        for view, (R, T, D) in (("left", (None, None, cal.D1)), ("right", (cal.R, cal.T, cal.D2))):
+            uv = G.project(allpts, cal.K1 if view == "left" else cal.K2, D, R, T)
+            uvi = G.project(allpts, cal.K1 if view == "left" else cal.K2, np.zeros(5), R, T)
+            rec["palm_center_px"][view] = G.r6(uv[0], 3)
+            rec["fingertips_px"][view] = G.r6(uv[1:], 3)
+            rec["palm_center_px_ideal"][view] = G.r6(uvi[0], 3)
+            rec["fingertips_px_ideal"][view] = G.r6(uvi[1:], 3)
+            lab = labels[view] == LABELS[h.side]
+            area = int(lab.sum())
+            rec["area_px"][view] = area
+            if area:
+                ys, xs = np.nonzero(lab)
+                rec["bbox_px"][view] = [int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1]
+            else:
+                rec["bbox_px"][view] = None
+            vis = []
+            for u, v in uv:
+                iu, iv = int(round(u)), int(round(v))
+                ok = 0 <= iu < W and 0 <= iv < H
+                if ok:
+                    win = lab[max(iv - 2, 0):iv + 3, max(iu - 2, 0):iu + 3]
+                    ok = bool(win.any())
+                vis.append(bool(ok))
+            rec["palm_center_visible"][view] = vis[0]
+            rec["fingertips_visible"][view] = vis[1:]
+            inside = 0 <= uv[0, 0] < W and 0 <= uv[0, 1] < H
+            visible = visible and inside and area >= max(50, int(0.0015 * W * H))
+        rec["visible"] = bool(visible)
+        return rec
+
+    # ------------------------------------------------------------------------------------------------- run
+    def run(self, out_dir: str | os.PathLike) -> dict:
+        import cv2
+
+        o, plan = self.o, self.plan
+        out = Path(out_dir)
+        extra = {"synthetic": {"generator": "handar synth", "preset": o.preset, "seed": o.seed, "engine": o.engine,
+                               "baseline_m": o.baseline, "focal_px": o.focal, "distortion": list(o.distortion),
+                               "hand_size": o.hand_size, "background": o.background, "skin": o.skin},
+                 "ground_truth": "ground_truth.jsonl"}
+        if o.masks:
+            extra["masks"] = {"left": "masks/left/{:06d}.png", "right": "masks/right/{:06d}.png",
+                              "labels": {"0": "background", "1": "left hand", "2": "right hand", "3": "distractor"}}
+            (out / "masks" / "left").mkdir(parents=True, exist_ok=True)
+            (out / "masks" / "right").mkdir(parents=True, exist_ok=True)
+        if plan.scene is not None:
+            extra["scene"] = "scene.json"
+        writer = SessionWriter(out, self.cal, o.fps, o.image_format, o.jpeg_quality, extra=extra)
+        if plan.scene is not None:
+            write_json_atomic(out / "scene.json", plan.scene)
+        gt = JsonLinesWriter(out / "ground_truth.jsonl")
+        n = len(plan.frames)
+        t0 = time.time()
+        times = []
+        try:
+            with tempfile.TemporaryDirectory(prefix="handar_synth_") as tmp:
+                for i, fp in enumerate(plan.frames):
+                    ts = time.time()
+                    self._set_frame(fp)
+                    r = self._render_pair(tmp, fp)
+                    bl, br, _ = self._background(fp.background)
+                    imgs, labels = {}, {}
+                    for view, bg in (("left", bl), ("right", br)):
+                        lab = _labels_from_ids(r["id_" + view])
+                        img, lab = self._finish(r[view], bg, lab, fp, i, view)
+                        if self.margin:
+                            m = self.margin  # the warp already produced the image size
+                            img, lab = img[:self.cal.image_size[1], :self.cal.image_size[0]], lab
+                            del m
+                        imgs[view], labels[view] = img, lab
+                    writer.add(imgs["left"], imgs["right"])
+                    if o.masks:
+                        for view in ("left", "right"):
+                            cv2.imwrite(str(out / "masks" / view / f"{i:06d}.png"), labels[view])
+                    row = {"frame": i, "hands": [self.hand_record(h, labels, fp) for h in fp.hands if h.present],
+                           "background": plan.backgrounds[fp.background][0],
+                           "background_depth_m": plan.backgrounds[fp.background][2],
+                           "face_distractor": bool(fp.face_visible), "light": fp.light["studio"]
+                           if o.engine == "workbench" else o.engine}
+                    if fp.objects:
+                        row["objects_in_palm"] = {k: G.r6(v[:3, 3]) for k, v in fp.objects_in_palm.items()}
+                        row["objects_m"] = {k: G.r6(v[:3, 3]) for k, v in fp.objects.items()}
+                    gt.write(row)
+                    times.append(time.time() - ts)
+                    mean = float(np.mean(times))
+                    self.log(f"synth: frame {i + 1}/{n}  {times[-1]:.2f} s  (mean {mean:.2f} s/frame, "
+                             f"eta {mean * (n - i - 1):.0f} s)")
+        finally:
+            gt.close()
+        writer.close()
+        total = time.time() - t0
+        return {"frames": n, "seconds": total, "s_per_frame": total / max(n, 1), "out": str(out)}
+
+
+def render_session(options: SP.SynthOptions, log=None) -> dict:
+    plan = SP.make_plan(options)
+    return Renderer(plan, log).run(options.out)
