@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "run the end-to-end demo on the sample data kept in the repository"),
     "calibrate": ("calibrate", "calibrate one camera or a stereo pair from chessboard or ChArUco images"),
     "sources": ("sources", "probe a frame source (cameras, videos, image globs, a session) and show what it yields"),
+    "synth": ("synth", "render a synthetic stereo hand session with ground truth (Blender)"),
     "detect": ("detect", "find hands in images: posture, extended fingers, palm centre and fingertips (JSON with --json)"),
     "track": ("track", "track hands in 3D from stereo pairs and write the palm pose per frame (tracking.jsonl)"),
     "bench": ("bench", "time the tracking pipeline per stage and report stereo pairs per second (one thread)"),
