@@ -526,7 +526,7 @@ class CaptureSource(FrameSource):
         self._skew_max = max(self._skew_max, skew)
         self._skew_sum += skew
         self.grabbed += 1
-        t = (t_grab - self._t0) if self.is_live else k / self.fps
+        t = (t_grab - self._t0) if (self.is_live or self.is_camera) else k / self.fps
         return StereoFrame(k, t, left, right, wall_time=wall)
 
     def _run(self):

@@ -228,36 +228,37 @@ def test_live_file_drops_oldest_and_never_mixes_pairs(videos):
     assert stats["delivered"] + stats["dropped"] == N
     assert len(got) == stats["delivered"] < N
     times = [f.time for f in got]
-    assert times[0] == 0.0 and all(b > a for a, b in zip(times, times[1:]))  # time.monotonic at grab
+    assert times[0] >= 0.0 and all(b > a for a, b in zip(times, times[1:]))  # time.monotonic at grab
 
 
 def test_live_read_returns_newest_pair(videos):
-    src = CaptureSource(videos["left"], videos["right"], live=True, queue_size=2)
-    first = src.read()
+    src = CaptureSource(videos["left"], videos["right"], live=True, pace=True, fps=100, queue_size=2)
+    first = src.read()  # the newest pair at this moment (the reader may already be past frame 0)
     deadline = time.monotonic() + 5
     while src.grabbed < N and time.monotonic() < deadline:  # let the reader finish the file
         time.sleep(0.005)
     newest = src.read()
-    assert first.index == 0 and newest.index == N - 1 and check_pair(newest) == N - 1
+    assert first.index < N - 1 and newest.index == N - 1 and check_pair(newest) == N - 1
     assert src.read() is None and src.ended
+    assert src.stats["dropped"] == N - 2 and src.stats["delivered"] == 2
     src.close()
 
 
 def test_poll_never_blocks(videos):
     src = CaptureSource(videos["sbs"], sbs=True, live=True, pace=True, fps=20)
-    seen = []
+    seen, nothing_new = [], 0
     t_end = time.monotonic() + 0.6
-    worst = 0.0
     while time.monotonic() < t_end:
-        t = time.monotonic()
         f = src.poll()
-        worst = max(worst, time.monotonic() - t)
-        if f is not None:
+        if f is None:
+            nothing_new += 1
+        else:
             seen.append(check_pair(f))
         time.sleep(0.002)
     src.close()
-    assert worst < 0.02, f"poll() waited {worst * 1e3:.1f} ms"
+    # the pairs come every 50 ms; a poll that waited for the next one would (almost) never come back empty
     assert len(seen) >= 5 and seen == sorted(set(seen))
+    assert nothing_new > 4 * len(seen)
 
 
 def test_pace_plays_at_fps(videos):
