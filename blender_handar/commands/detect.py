@@ -52,10 +52,13 @@ def read_image(path: str):
     return img
 
 
-def overlay(image_bgr, mask, hands, faces=()):
-    """Debug picture: skin mask tinted, hand contours, palm circle, wrist direction, fingertips, label."""
+def overlay(image_bgr, mask, hands, faces=(), rejected=()):
+    """Debug picture: skin mask tinted, hand contours, palm circle (and the finger-search rings), wrist direction,
+    fingertips, label; rejected candidate blobs are outlined in red with the reason."""
     import cv2
     import numpy as np
+
+    from ..perception.features import RING, TIP_MIN
 
     out = image_bgr.copy()
     if mask is not None and mask.any():
@@ -67,10 +70,16 @@ def overlay(image_bgr, mask, hands, faces=()):
     for (x, y, w, h) in faces:
         cv2.rectangle(out, (x, y), (x + w, y + h), (255, 0, 255), 2 * sc)
         cv2.putText(out, "face", (x, max(12, y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (255, 0, 255), sc)
+    for hd, why in rejected:
+        cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2)], -1, (0, 0, 255), sc)
+        x, y, w, h = hd.bbox
+        cv2.putText(out, f"rejected: {why}", (x, y + h + 14 * sc), cv2.FONT_HERSHEY_SIMPLEX, 0.45 * sc, (0, 0, 255), sc)
     for i, hd in enumerate(hands):
         cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2)], -1, (0, 255, 255), 2 * sc)
         c = (int(hd.palm_center[0]), int(hd.palm_center[1]))
         cv2.circle(out, c, int(hd.palm_radius), (255, 128, 0), 2 * sc)
+        cv2.circle(out, c, int(hd.palm_radius * RING), (255, 200, 0), 1)
+        cv2.circle(out, c, int(hd.palm_radius * TIP_MIN), (200, 200, 200), 1)
         cv2.circle(out, c, 3 * sc, (255, 128, 0), -1)
         e = (int(c[0] + hd.direction[0] * hd.palm_radius * 1.5), int(c[1] + hd.direction[1] * hd.palm_radius * 1.5))
         cv2.arrowedLine(out, c, e, (255, 0, 0), sc)
@@ -133,7 +142,7 @@ def run(args) -> int:
             bgr = to_bgr8(img)
             if seg is None and min(h, w) >= 8:
                 seg = det.segment(bgr) if not args.sequence else None
-            vis = overlay(bgr, seg, hands, faces)
+            vis = overlay(bgr, seg, hands, faces, det.rejected_candidates() if not args.input_is_mask else ())
             with atomic_path(Path(args.debug_dir) / f"{stem}_debug.png") as tmp:
                 if not cv2.imwrite(str(tmp), vis):
                     raise HandARError(f"cannot write a picture into {args.debug_dir}")

@@ -24,7 +24,7 @@ class HandDetector:
 
     def __init__(self, work_width: int = 256, max_hands: int = 2, use_faces: bool = True, adapt: bool = True,
                  face_interval: int = 10, threshold: int = 60, skin_model: SkinModel | None = None,
-                 min_area_frac: float = 0.004):
+                 min_area_frac: float = 0.004, blob_size: int = 72):
         self.work_width = int(work_width)
         self.max_hands = int(max_hands)
         self.use_faces = use_faces
@@ -33,10 +33,16 @@ class HandDetector:
         self.threshold = int(threshold)
         self.skin = skin_model or SkinModel()
         self.min_area_frac = float(min_area_frac)
+        self.blob_size = int(blob_size)
         self._frame = 0
         self._faces_small: list = []
         self.last_faces: list = []     # face boxes (full resolution) of the last detect()
         self.last_candidates: list = []  # (Hand at work res, score, reason) for debugging
+
+    def rejected_candidates(self) -> list:
+        """(Hand at full resolution, reason) of the blobs the last call rejected (for debug pictures)."""
+        s = getattr(self, "_last_scale", 1.0)
+        return [(hd.scaled(1.0 / s) if s != 1.0 else hd, why) for hd, sc, why in self.last_candidates if why != "ok"]
 
     def reset(self) -> None:
         self.skin.reset()
@@ -47,13 +53,16 @@ class HandDetector:
     def _prepare(self, image):
         bgr = to_bgr8(image)
         h, w = bgr.shape[:2]
-        s = min(1.0, self.work_width / float(max(w, 1)))
-        if s < 1.0:
-            sw, sh = max(1, int(round(w * s))), max(1, int(round(h * s)))
-            small = cv2.resize(bgr, (sw, sh), interpolation=cv2.INTER_AREA)
+        k = self._factor(w)
+        if k > 1:  # integer factors keep INTER_AREA on its fast path
+            sw, sh = max(1, w // k), max(1, h // k)
+            small = cv2.resize(bgr[: sh * k, : sw * k], (sw, sh), interpolation=cv2.INTER_AREA)
         else:
             small = bgr
-        return bgr, small, s
+        return bgr, small, 1.0 / k
+
+    def _factor(self, w: int) -> int:
+        return max(1, int(math.ceil(w / float(self.work_width))))
 
     def _faces(self, small: np.ndarray, single: bool) -> list:
         if not self.use_faces or min(small.shape[:2]) < 24:
@@ -120,8 +129,10 @@ class HandDetector:
             return 0.0, "too wide for a hand"
         cx, cy = hand.palm_center
         for (fx, fy, fw, fh) in face_boxes:
-            if fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.1 * fh <= cy <= fy + 1.2 * fh:
+            if fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.3 * fh <= cy <= fy + 1.2 * fh:
                 return 0.0, "face"
+            if fx + 0.1 * fw <= cx <= fx + 0.9 * fw and fy + fh <= cy <= fy + 1.9 * fh and hand.extended_fingers < 4:
+                return 0.0, "neck (under a face)"
         ar = hand.details.get("area_ratio", 2.0)
         score = 1.0
         if ar > 5.0:
@@ -133,30 +144,64 @@ class HandDetector:
 
     def _hands_from_small_mask(self, m01: np.ndarray, s: float, faces_small: list, full_wh) -> list[Hand]:
         H, W = m01.shape
+        self._last_scale = s
         n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
         min_area = max(12, self.min_area_frac * H * W)
         cands = []
         self.last_candidates = []
         order = np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if n > 1 else []
-        for j in list(order)[:8]:
+        for j in list(order)[:5]:
             x, y, w, h, a = stats[j]
             if a < min_area:
                 break
             x0, y0 = max(0, x - 2), max(0, y - 2)
             x1, y1 = min(W, x + w + 2), min(H, y + h + 2)
             crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
-            hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H))
+            f = max(1, int(math.ceil(max(x1 - x0, y1 - y0) / float(self.blob_size))))
+            if f > 1:  # big blobs are analysed at ~blob_size pixels: enough for fingers, bounded cost
+                cw, ch = max(3, (x1 - x0) // f), max(3, (y1 - y0) // f)
+                cs = cv2.resize(crop * 255, (cw, ch), interpolation=cv2.INTER_AREA)
+                crop_s = (cs >= 128).astype(np.uint8)
+                hand = analyse_mask(crop_s, offset=(x0 // f, y0 // f), image_size=(W // f, H // f))
+                if hand is not None:
+                    details = hand.details
+                    hand = hand.scaled(float(f))
+                    hand.details = details
+            else:
+                hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H))
             if hand is None:
                 continue
             score, why = self._score(hand, (W, H), faces_small)
             hand.score = score
             self.last_candidates.append((hand, score, why))
             if score <= 0.3:
+                if why == "ok":
+                    self.last_candidates[-1] = (hand, score, f"low score {score:.2f}")
                 continue
             _posture.apply(hand)
             cands.append(hand)
-        cands.sort(key=lambda hd: -hd.area)
-        out = cands[: self.max_hands]
+        # the first hand: the best-scoring among the larger blobs; further hands must look like a hand of the
+        # same person (similar palm size), be clearly hand-shaped and not sit on or under a face
+        cands.sort(key=lambda hd: -hd.area * hd.score)
+        out = cands[:1]
+        for hd in cands[1:]:
+            if len(out) >= self.max_hands:
+                break
+            first = out[0]
+            why = None
+            if hd.palm_radius < 0.7 * first.palm_radius:
+                why = "smaller than the first hand"
+            elif hd.score < 0.8:
+                why = f"second hand, low score {hd.score:.2f}"
+            elif hd.extended_fingers == 0 and hd.details.get("area_ratio", 2.0) > 2.4:
+                why = "second hand, not a compact fist"
+            elif hd.confidence < 0.6:
+                why = "second hand, low confidence"
+            if why:
+                self.last_candidates.append((hd, hd.score, why))
+                continue
+            out.append(hd)
+        out.sort(key=lambda hd: -hd.area)
         return [hd.scaled(1.0 / s) if s != 1.0 else hd for hd in out]
 
     def detect(self, image) -> list[Hand]:
@@ -194,10 +239,12 @@ class HandDetector:
         h, w = m.shape[:2]
         if h < 8 or w < 8:
             return []
-        s = min(1.0, self.work_width / float(w))
+        k = self._factor(w)
+        s = 1.0 / k
         m8 = (m > 0).astype(np.uint8) * 255
-        if s < 1.0:
-            m8 = cv2.resize(m8, (max(1, int(round(w * s))), max(1, int(round(h * s)))), interpolation=cv2.INTER_AREA)
+        if k > 1:
+            m8 = cv2.resize(m8[: (h // k) * k, : (w // k) * k], (max(1, w // k), max(1, h // k)),
+                            interpolation=cv2.INTER_AREA)
         m01 = (m8 >= 128).astype(np.uint8)
         faces = []
         if image_bgr is not None and self.use_faces:

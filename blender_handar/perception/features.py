@@ -136,6 +136,83 @@ def _arc_fingers(lab: np.ndarray, j: int, c: np.ndarray, r: float, rho: float, f
     return total, arcs
 
 
+_TRIG: dict = {}
+
+
+def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: float) -> np.ndarray:
+    """Per label, the largest (over the circles of radius ``radii`` * r) number of fingers crossing the circle: one
+    per arc, more when an arc is several finger widths wide."""
+    H, W = lab.shape
+    best = np.zeros(k, int)
+    for q in radii:
+        rho = q * r
+        n = max(48, int(2 * math.pi * rho))
+        cs = _TRIG.get(n)
+        if cs is None:
+            th = np.linspace(0, 2 * math.pi, n, endpoint=False)
+            cs = _TRIG[n] = (np.cos(th), np.sin(th))
+        x = np.round(c[0] + rho * cs[0]).astype(np.intp)
+        y = np.round(c[1] + rho * cs[1]).astype(np.intp)
+        ok = (x >= 0) & (y >= 0) & (x < W) & (y < H)
+        seq = np.zeros(n, np.int32)
+        seq[ok] = lab[y[ok], x[ok]]
+        if not seq.any():
+            continue
+        z = np.nonzero(seq == 0)[0]
+        if len(z):
+            seq = np.roll(seq, -int(z[0]))
+        chg = np.nonzero(np.diff(seq))[0] + 1
+        starts = np.concatenate([[0], chg])
+        ends = np.concatenate([chg, [n]])
+        labs = seq[starts]
+        width = (ends - starts) * (2 * math.pi * rho / n)
+        keep = (labs > 0) & (width >= 0.18 * r)
+        cnt = np.zeros(k, int)
+        np.add.at(cnt, labs[keep], np.clip(np.floor(width[keep] / fw + 0.35), 1, 4).astype(int))
+        best = np.maximum(best, cnt)
+    return best
+
+
+def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
+    """(run length, point) of the widest single run of hand pixels within a thin band along a true image border:
+    one wide run is the wrist or forearm entering the picture; fingers cut by a border give several thin runs.
+    None when the hand does not touch a border that way."""
+    H, W = m.shape
+    band = max(2, int(round(0.2 * r)))
+    best = None
+
+    def scan(lines: np.ndarray, horizontal: bool, first: int) -> None:
+        nonlocal best
+        # lines: (n, L) array of rows (horizontal) or columns; longest run per line via diff
+        for i in range(lines.shape[0]):
+            for a_, b_ in _runs(lines[i]):
+                if best is None or b_ - a_ > best[0]:
+                    mid = 0.5 * (a_ + b_ - 1)
+                    pt = (mid, float(first + i)) if horizontal else (float(first + i), mid)
+                    best = (b_ - a_, np.array(pt))
+
+    offs = sorted({0, band // 2, band})
+    if oy <= band:
+        rows = [d - oy for d in offs if 0 <= d - oy < H]
+        for i in rows:
+            scan(m[i:i + 1], True, i)
+    if oy + H >= ih - band:
+        rows = [ih - 1 - d - oy for d in offs if 0 <= ih - 1 - d - oy < H]
+        for i in rows:
+            scan(m[i:i + 1], True, i)
+    if ox <= band:
+        cols = [d - ox for d in offs if 0 <= d - ox < W]
+        for i in cols:
+            scan(m[:, i:i + 1].T, False, i)
+    if ox + W >= iw - band:
+        cols = [iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W]
+        for i in cols:
+            scan(m[:, i:i + 1].T, False, i)
+    if best is None or best[0] < 0.7 * r:
+        return None
+    return best
+
+
 def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | None:
     """Features of the single hand in ``mask`` (non-zero = hand; the largest component is used).
 
@@ -156,43 +233,47 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
     if not cs:
         return None
     cnt = max(cs, key=cv2.contourArea)
+    raw_area = float(m.sum())
     m = np.zeros_like(m)
     cv2.drawContours(m, [cnt], -1, 1, -1)
     area0 = float(m.sum())
+    hole_frac = 1.0 - raw_area / max(area0, 1.0)
     if area0 < 20:
         return None
 
-    dt = cv2.distanceTransform(m, cv2.DIST_L2, 3)
+    # the image border counts as background here, so the forearm entering from a border is no wider than it is
+    # and the palm (the widest part of the hand) wins
+    dt = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2, 3)
+    dt = dt[1:-1, 1:-1]
     _, r, _, cmax = cv2.minMaxLoc(dt)
     r = float(r)
     if r < 1.5:
         return None
     c = np.array(cmax, np.float64)
+    entry = _arm_entry(m, r, ox, oy, iw, ih)
+    if entry is not None:
+        # the palm is the wide part farthest from where the arm enters the picture (not the forearm near the
+        # camera, which can be as wide as the palm)
+        k, labw, stw, _ = cv2.connectedComponentsWithStats((dt >= 0.72 * r).astype(np.uint8), connectivity=8)
+        if k > 2:
+            best = None
+            for j in range(1, k):
+                x_, y_, w_, h_, _a = stw[j]
+                sub = np.where(labw[y_:y_ + h_, x_:x_ + w_] == j, dt[y_:y_ + h_, x_:x_ + w_], 0)
+                _, rv, _, loc = cv2.minMaxLoc(sub)
+                pc = np.array([loc[0] + x_, loc[1] + y_], np.float64)
+                d_entry = float(np.hypot(*(pc - entry[1])))
+                if best is None or d_entry > best[0]:
+                    best = (d_entry, pc, float(rv))
+            c, r = best[1], best[2]
 
     ys, xs = np.nonzero(m)
     pts = np.stack([xs, ys], 1).astype(np.float64)
 
-    # 2. wrist direction: the longest run of hand pixels along a true image border (the arm enters there)
-    # (the widest single run within a thin band along each true border: one wide run is the wrist or forearm,
-    # fingers cut by a border give several thin runs)
+    # 2. wrist direction: towards where the arm enters the picture
     wdir = None
-    band = max(2, int(round(0.2 * r)))
-    best_run = None
-    sides = []
-    if oy <= band:
-        sides += [(m[i, :], (lambda i: lambda t: (t, float(i)))(i)) for i in range(0, min(H, band - oy + 1))]
-    if oy + H >= ih - band:
-        sides += [(m[i, :], (lambda i: lambda t: (t, float(i)))(i)) for i in range(max(0, ih - 1 - band - oy), H)]
-    if ox <= band:
-        sides += [(m[:, i], (lambda i: lambda t: (float(i), t))(i)) for i in range(0, min(W, band - ox + 1))]
-    if ox + W >= iw - band:
-        sides += [(m[:, i], (lambda i: lambda t: (float(i), t))(i)) for i in range(max(0, iw - 1 - band - ox), W)]
-    for line, to_xy in sides:
-        for a_, b_ in _runs(line):
-            if best_run is None or b_ - a_ > best_run[0]:
-                best_run = (b_ - a_, np.array(to_xy(0.5 * (a_ + b_ - 1))))
-    if best_run is not None and best_run[0] >= 0.7 * r and np.hypot(*(best_run[1] - c)) > 0.5 * r:
-        wdir = _unit(best_run[1] - c)
+    if entry is not None and np.hypot(*(entry[1] - c)) > 0.5 * r:
+        wdir = _unit(entry[1] - c)
     ys, xs = np.nonzero(m)
     pts = np.stack([xs, ys], 1).astype(np.float64)
     rel = pts - c
@@ -232,38 +313,31 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
     dist = np.hypot(rel[:, 0], rel[:, 1])
     wrist = c + wdir * WRIST_CUT * r
 
-    # 3. fingers
+    # 3. fingers: components beyond the palm disc that reach far enough; their finger count is the largest number
+    # of finger-wide arcs they cut on circles of a few radii (touching fingers count by the width they span)
     out = dist > RING * r
-    fingers = []  # (n, tip, dtip, width, angle, comp_pixels_idx)
+    fingers = []
     if out.any():
         pm = np.zeros_like(hand_m)
         pm[ys[out], xs[out]] = 1
         k, lab4, st4, _ = cv2.connectedComponentsWithStats(pm, connectivity=8)
         labs = lab4[ys, xs]
-        for j in range(1, k):
-            a = float(st4[j, cv2.CC_STAT_AREA])
-            if a < MIN_COMPONENT * r * r:
-                continue
-            sel = np.nonzero(labs == j)[0]
-            dj = dist[sel]
-            i_tip = sel[int(np.argmax(dj))]
-            dtip = float(dist[i_tip])
-            if dtip < TIP_MIN * r:
-                continue
-            length = dtip - RING * r
-            width = a / max(length, 1.0)
-            nf = 0
-            for rho in np.linspace(RING * r + 0.15 * r, dtip - 0.25 * r, 5) if dtip - 0.25 * r > RING * r + 0.15 * r \
-                    else [RING * r + 0.1 * r]:
-                k_, _ = _arc_fingers(lab4, j, c, r, float(rho), FINGER_WIDTH * r)
-                nf = max(nf, k_)
-            nf = max(1, min(5, nf))
-            # is it the forearm after all? (wide, pointing along the wrist)
-            tipv = rel[i_tip]
-            if nf >= 2 and float(_unit(tipv) @ wdir) > 0.5:
-                continue
-            fingers.append({"n": nf, "tip": pts[i_tip], "dtip": dtip, "width": width, "idx": sel,
-                            "angle": _ang(fdir, tipv)})
+        dtip = np.zeros(k)
+        np.maximum.at(dtip, labs, dist)
+        good = np.zeros(k, bool)
+        good[1:] = (st4[1:, cv2.CC_STAT_AREA] >= MIN_COMPONENT * r * r) & (dtip[1:] >= TIP_MIN * r)
+        if good.any():
+            nf = _arc_counts(lab4, k, c, r, [RING + 0.15, RING + 0.45, RING + 0.8], FINGER_WIDTH * r)
+            for j in np.nonzero(good)[0]:
+                sel = np.nonzero(labs == j)[0]
+                i_tip = sel[int(np.argmax(dist[sel]))]
+                tipv = rel[i_tip]
+                n_j = int(max(1, min(5, nf[j])))
+                if n_j >= 2 and float(_unit(tipv) @ wdir) > 0.5:
+                    continue  # wide and pointing along the wrist: forearm
+                width = float(st4[j, cv2.CC_STAT_AREA]) / max(float(dtip[j]) - RING * r, 1.0)
+                fingers.append({"n": n_j, "tip": pts[i_tip], "dtip": float(dtip[j]), "width": width, "idx": sel,
+                                "angle": _ang(fdir, tipv)})
     # split groups of touching fingers into separate tips by angle
     tips, names, angles = [], [], []
     for f in sorted(fingers, key=lambda f: f["angle"]):
@@ -272,8 +346,9 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
             continue
         sel = f["idx"]
         far = sel[dist[sel] > f["dtip"] - 0.8 * r]
-        a_ = np.array([_ang(fdir, rel[i]) for i in far[:: max(1, len(far) // 200)]])
         far = far[:: max(1, len(far) // 200)]
+        rv = rel[far]
+        a_ = np.arctan2(fdir[0] * rv[:, 1] - fdir[1] * rv[:, 0], fdir[0] * rv[:, 0] + fdir[1] * rv[:, 1])
         lo, hi = float(a_.min()), float(a_.max())
         edges = np.linspace(lo, hi + 1e-6, f["n"] + 1)
         for q in range(f["n"]):
@@ -327,5 +402,5 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                 valleys=[tuple(v + off) for v in valleys], extended_fingers=count, handedness=handed,
                 direction=(float(fdir[0]), float(fdir[1])), wrist=tuple(wrist + off))
     hand.details = {"fingers": [(f["n"], round(f["dtip"] / r, 2), round(f["width"] / r, 2)) for f in fingers],
-                    "area_ratio": area0 / (math.pi * r * r), "mask": hand_m, "offset": (ox, oy)}
+                    "area_ratio": area0 / (math.pi * r * r), "hole_frac": hole_frac, "mask": hand_m, "offset": (ox, oy)}
     return hand

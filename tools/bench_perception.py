@@ -1,0 +1,299 @@
+"""Benchmark of hand perception: prints accuracy tables, confusion matrices and speed.
+
+    .venv/bin/python tools/bench_perception.py                  # everything (real photos + LOO, silhouettes, speed)
+    .venv/bin/python tools/bench_perception.py --only real --sheet /tmp/sheet.png
+    .venv/bin/python tools/bench_perception.py --only sil --sil-step 1
+    .venv/bin/python tools/bench_perception.py --only synth --synth-root /tmp/handar/data
+
+Real photos (tests/data/real_hands, one hand each): a photo is right when a reported hand matches the labelled
+box (palm centre inside it) and its finger count equals the label; postures map 0 -> grab, 1 -> point, 5 -> open.
+Every other reported hand is a false positive; one whose palm centre lies on a face (OpenCV Haar, run at full
+resolution with permissive settings, plus the manual face boxes below) is a "face reported as a hand".
+"Bundled model" uses the shipped histogram, which was learnt from these same photos; "leave-one-out" re-learns the
+model without the photo under test (the honest estimate for photos we were not given); "prior only" uses no learnt
+histogram at all (literature prior + per-image adaptation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+
+from blender_handar.perception import HandDetector, SkinModel  # noqa: E402
+from blender_handar.perception.features import analyse_mask  # noqa: E402
+from blender_handar.perception.posture import apply as apply_posture  # noqa: E402
+
+REAL = ROOT / "tests" / "data" / "real_hands"
+SIL = ROOT / "tests" / "data" / "silhouettes" / "silhouettes_train.npz"
+POSTURE_OF_COUNT = {0: "grab", 1: "point", 5: "open"}
+SIL_NAMES = ["fist", "thumb", "pistol", "three", "four", "five", "peace"]
+SIL_COUNT = [0, 1, 2, 3, 4, 5, 2]
+
+
+def table(headers, rows) -> str:
+    cols = [[str(h)] + [str(r[i]) for r in rows] for i, h in enumerate(headers)]
+    w = [max(len(x) for x in c) for c in cols]
+    line = lambda vals: "| " + " | ".join(str(v).ljust(w[i]) for i, v in enumerate(vals)) + " |"  # noqa: E731
+    return "\n".join([line(headers), "|" + "|".join("-" * (x + 2) for x in w) + "|"] + [line(r) for r in rows])
+
+
+def confusion(labels, preds, row_names, col_names, title) -> str:
+    m = np.zeros((len(row_names), len(col_names)), int)
+    for a, b in zip(labels, preds):
+        m[a, b] += 1
+    rows = [[row_names[i]] + list(m[i]) for i in range(len(row_names))]
+    return f"{title}\n" + table(["true \\ predicted"] + list(col_names), rows)
+
+
+def face_regions(img) -> list:
+    from blender_handar.perception.faces import _cascade
+    gray = cv2.equalizeHist(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+    out = []
+    for name in ("haarcascade_frontalface_default.xml", "haarcascade_frontalface_alt2.xml", "haarcascade_profileface.xml"):
+        c = _cascade(name)
+        if c is None:
+            continue
+        for f in c.detectMultiScale(gray, 1.1, 3, minSize=(60, 60)):
+            out.append(tuple(int(v) for v in f))
+    return out
+
+
+def eval_real(model_for=None, label="bundled", sheet=None, verbose=False) -> dict:
+    from train_skin_model import read_labels
+    rows = read_labels()
+    res = []
+    tiles = []
+    for r in rows:
+        img = cv2.imread(str(REAL / "images" / r["file"]))
+        model = model_for(r) if model_for else None
+        det = HandDetector(skin_model=SkinModel(model=model) if model is not None else None)
+        hands = det.detect(img)
+        x0, y0, x1, y1 = r["box"]
+        match = None
+        fps = []
+        for hd in hands:
+            u, v = hd.palm_center
+            if match is None and x0 <= u <= x1 and y0 <= v <= y1:
+                match = hd
+            else:
+                fps.append(hd)
+        faces = face_regions(img)
+        on_face = sum(1 for hd in fps if any(fx <= hd.palm_center[0] <= fx + fw and fy <= hd.palm_center[1] <= fy + fh
+                                             for (fx, fy, fw, fh) in faces))
+        got = match.extended_fingers if match else -1
+        res.append({"file": r["file"], "count": r["count"], "got": got, "posture": match.posture if match else "none",
+                    "fp": len(fps), "face_fp": on_face, "largest_ok": bool(hands) and hands[0] is match})
+        if verbose:
+            print(f"  {r['file']:32s} true {r['count']} got {got:2d} {res[-1]['posture']:6s} fp {len(fps)} "
+                  f"face {on_face}", file=sys.stderr)
+        if sheet:
+            from blender_handar.commands.detect import overlay
+            rej = det.rejected_candidates()
+            vis = overlay(img, det.segment(img), hands, det.last_faces, rej)
+            cv2.rectangle(vis, (x0, y0), (x1, y1), (0, 255, 0), 1)
+            ok = got == r["count"]
+            cv2.putText(vis, f"{Path(r['file']).stem[-8:]} true {r['count']} got {got}", (10, 30),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 200, 0) if ok else (0, 0, 255), 2)
+            tiles.append(cv2.resize(vis, (400, 300)))
+    if sheet and tiles:
+        while len(tiles) % 4:
+            tiles.append(np.zeros_like(tiles[0]))
+        grid = np.vstack([np.hstack(tiles[i:i + 4]) for i in range(0, len(tiles), 4)])
+        cv2.imwrite(sheet, grid)
+    n = len(res)
+    count_ok = sum(x["got"] == x["count"] for x in res)
+    post = [x for x in res if x["count"] in POSTURE_OF_COUNT]
+    post_ok = sum(x["posture"] == POSTURE_OF_COUNT[x["count"]] for x in post)
+    out = {"label": label, "n": n, "count_acc": count_ok / n, "posture_n": len(post),
+           "posture_acc": post_ok / max(1, len(post)), "fp": sum(x["fp"] for x in res),
+           "face_fp": sum(x["face_fp"] for x in res), "found": sum(x["got"] >= 0 for x in res),
+           "largest_ok": sum(x["largest_ok"] for x in res), "rows": res}
+    return out
+
+
+def print_real(results: list) -> None:
+    print("\n## Real photos (tests/data/real_hands, 24 photos, 800x600)\n")
+    print(table(["skin model", "hand found", "largest = hand", "finger count", "grab/point/open",
+                 "false hands", "faces reported"],
+                [[r["label"], f"{r['found']}/{r['n']}", f"{r['largest_ok']}/{r['n']}",
+                  f"{r['count_acc'] * 100:.1f} % ({round(r['count_acc'] * r['n'])}/{r['n']})",
+                  f"{r['posture_acc'] * 100:.1f} % ({round(r['posture_acc'] * r['posture_n'])}/{r['posture_n']})",
+                  r["fp"], r["face_fp"]] for r in results]))
+    for r in results:
+        labels = [x["count"] for x in r["rows"]]
+        preds = [x["got"] + 1 for x in r["rows"]]
+        print()
+        print(confusion(labels, preds, [str(i) for i in range(6)], ["none"] + [str(i) for i in range(6)],
+                        f"Finger count confusion ({r['label']}):"))
+
+
+def loo_model_for():
+    from train_skin_model import build_model
+    cache = {}
+
+    def f(r):
+        if r["file"] not in cache:
+            m = build_model(exclude={r["file"]})
+            cache[r["file"]] = (m["skin"] / m["skin"].sum(), m["nonskin"] / m["nonskin"].sum())
+        return cache[r["file"]]
+    return f
+
+
+def prior_model_for():
+    from blender_handar.perception.skin import BINS, literature_prior
+    m = (literature_prior(), np.full((BINS, BINS), 1.0 / BINS ** 2, np.float32))
+    return lambda r: m
+
+
+def eval_sil(step: int = 1) -> dict:
+    d = np.load(SIL)
+    ims, lbs = d["images"], d["labels"]
+    idx = np.arange(0, len(lbs), step)
+    det = HandDetector()
+    preds, labels = [], []
+    for i in idx:
+        m = ims[i].astype(np.uint8) * 255
+        hands = det.hands_from_mask(cv2.resize(m, (128, 128), interpolation=cv2.INTER_LINEAR))
+        preds.append(hands[0].extended_fingers if hands else 0)
+        labels.append(int(lbs[i]))
+    ok = [p == SIL_COUNT[l] for p, l in zip(preds, labels)]
+    per = []
+    for c in range(7):
+        sel = [o for o, l in zip(ok, labels) if l == c]
+        per.append([SIL_NAMES[c], SIL_COUNT[c], len(sel), f"{100 * np.mean(sel):.1f} %" if sel else "-"])
+    return {"acc": float(np.mean(ok)), "n": len(ok), "per": per, "labels": labels, "preds": preds}
+
+
+def print_sil(r) -> None:
+    print(f"\n## Silhouettes (tests/data/silhouettes, finger count from the mask alone, {r['n']} masks)\n")
+    print(table(["class", "expected count", "masks", "count accuracy"], r["per"] + [["all", "", r["n"],
+                                                                                      f"{100 * r['acc']:.1f} %"]]))
+    print()
+    print(confusion(r["labels"], r["preds"], SIL_NAMES, [str(i) for i in range(6)], "Finger count confusion:"))
+
+
+def eval_synth(root: str) -> dict | None:
+    files = sorted(glob.glob(os.path.join(root, "**", "ground_truth.jsonl"), recursive=True))
+    if not files:
+        return None
+    from blender_handar.fileio import read_jsonl
+    counts, postures, tips_err = [], [], []
+    for gt_path in files:
+        base = Path(gt_path).parent
+        for rec in read_jsonl(gt_path):
+            for key in ("left", "right", "image", "left_image"):
+                img_rel = rec.get(key) if isinstance(rec.get(key), str) else None
+                if img_rel:
+                    break
+            if not img_rel or not rec.get("hands"):
+                continue
+            img = cv2.imread(str(base / img_rel))
+            if img is None:
+                continue
+            det = HandDetector()
+            hands = det.detect(img)
+            for gt in rec["hands"]:
+                if "palm_center_px" not in gt:
+                    continue
+                pc = gt["palm_center_px"]
+                pc = pc.get("left", pc) if isinstance(pc, dict) else pc
+                best = min(hands, key=lambda h: np.hypot(h.palm_center[0] - pc[0], h.palm_center[1] - pc[1]),
+                           default=None)
+                counts.append((gt.get("extended_fingers"), best.extended_fingers if best else -1))
+                postures.append((gt.get("posture"), best.posture if best else "none"))
+    if not counts:
+        return None
+    return {"count_acc": np.mean([a == b for a, b in counts]), "n": len(counts),
+            "posture_acc": np.mean([a == b for a, b in postures if a in ("open", "point", "grab")] or [0]),
+            "counts": counts, "postures": postures}
+
+
+def bench_speed(n_repeat: int = 5) -> dict:
+    cv2.setNumThreads(1)
+    from train_skin_model import read_labels
+    imgs = [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
+            for r in read_labels()]
+    out = {}
+    for label, faces in (("segmentation + features + posture", False), ("... + face detector every frame", True)):
+        det = HandDetector(use_faces=faces)
+        ts = []
+        for _ in range(n_repeat):
+            for im in imgs:
+                t = time.perf_counter()
+                det.detect(im)
+                ts.append((time.perf_counter() - t) * 1000)
+        out[label] = (statistics.median(ts), float(np.percentile(ts, 90)))
+    # mask-only path (what the stereo tracker calls after depth gating)
+    det = HandDetector(use_faces=False)
+    masks = [det.segment(im) for im in imgs]
+    ts = []
+    for _ in range(n_repeat):
+        for m in masks:
+            t = time.perf_counter()
+            det.hands_from_mask(m)
+            ts.append((time.perf_counter() - t) * 1000)
+    out["hands_from_mask (features + posture)"] = (statistics.median(ts), float(np.percentile(ts, 90)))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="hand perception benchmark")
+    ap.add_argument("--only", choices=("real", "loo", "sil", "synth", "speed"), action="append")
+    ap.add_argument("--sil-step", type=int, default=1, help="use every N-th silhouette")
+    ap.add_argument("--synth-root", default="/tmp/handar/data")
+    ap.add_argument("--sheet", help="write a contact sheet of the real-photo overlays (bundled model)")
+    ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--json", help="also write the numbers as JSON")
+    a = ap.parse_args(argv)
+    only = set(a.only or ("real", "loo", "sil", "synth", "speed"))
+    summary = {}
+    print("# HandAR perception benchmark\n")
+    print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
+    if only & {"real", "loo"}:
+        res = []
+        if "real" in only:
+            res.append(eval_real(label="bundled (learnt on these 24)", sheet=a.sheet, verbose=a.verbose))
+        if "loo" in only:
+            res.append(eval_real(loo_model_for(), label="leave-one-out", verbose=a.verbose))
+            res.append(eval_real(prior_model_for(), label="prior only (no learnt histogram)", verbose=a.verbose))
+        print_real(res)
+        summary["real"] = [{k: v for k, v in r.items() if k != "rows"} for r in res]
+    if "sil" in only:
+        r = eval_sil(a.sil_step)
+        print_sil(r)
+        summary["silhouettes"] = {"acc": r["acc"], "n": r["n"]}
+    if "synth" in only:
+        r = eval_synth(a.synth_root)
+        print("\n## Synthetic sessions\n")
+        if r is None:
+            print(f"no ground_truth.jsonl under {a.synth_root}")
+        else:
+            print(table(["hands", "finger count", "open/point/grab"],
+                        [[r["n"], f"{100 * r['count_acc']:.1f} %", f"{100 * r['posture_acc']:.1f} %"]]))
+            summary["synthetic"] = {"count_acc": float(r["count_acc"]), "posture_acc": float(r["posture_acc"]),
+                                    "n": r["n"]}
+    if "speed" in only:
+        sp = bench_speed()
+        print("\n## Speed (640x480, cv2.setNumThreads(1), 24 photos x 5)\n")
+        print(table(["stage", "median ms", "90th pct ms"], [[k, f"{v[0]:.2f}", f"{v[1]:.2f}"] for k, v in sp.items()]))
+        summary["speed_ms"] = {k: v[0] for k, v in sp.items()}
+    if a.json:
+        Path(a.json).write_text(json.dumps(summary, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
