@@ -503,12 +503,24 @@ def rectified_y_error(cal: StereoCalibration, left_points: Iterable[np.ndarray],
     return float(np.concatenate(dys).mean()) if dys else float("nan")
 
 
-def _same_order(a: np.ndarray, b: np.ndarray) -> bool:
-    """A chessboard's corners may come out rotated 180 degrees in one image of a pair; in a stereo pair the board
-    looks about the same from both cameras, so the first-to-last-corner direction must agree."""
-    da = (a[-1] - a[0]).ravel()
-    db = (b[-1] - b[0]).ravel()
-    return float(da @ db) >= 0
+def _match_order(a: np.ndarray, b: np.ndarray, cols: int, rows: int) -> np.ndarray:
+    """A chessboard's corners may come out rotated (180 degrees; also 90 for a square board) in one image of a
+    pair. Both cameras see the board about the same way up, so reorder ``b`` so that its grid axes point like
+    ``a``'s. Returns ``b`` reordered (N x 1 x 2)."""
+    grid = np.arange(cols * rows).reshape(rows, cols)
+    candidates = [grid, grid[::-1, ::-1]]
+    if cols == rows:
+        candidates += [np.rot90(grid, 1), np.rot90(grid, 3)]
+
+    def axes(pts, g):
+        p = pts.reshape(-1, 2)
+        u = p[g[0, -1]] - p[g[0, 0]]
+        v = p[g[-1, 0]] - p[g[0, 0]]
+        return u / (np.linalg.norm(u) + 1e-12), v / (np.linalg.norm(v) + 1e-12)
+
+    ua, va = axes(a, grid)
+    best = max(candidates, key=lambda g: float(np.dot(axes(b, g)[0], ua) + np.dot(axes(b, g)[1], va)))
+    return b.reshape(-1, 1, 2)[best.ravel()].copy()
 
 
 def run_calibration(board_spec: BoardSpec, left_paths: Sequence[str], right_paths: Sequence[str] | None = None,
@@ -577,13 +589,12 @@ def run_calibration(board_spec: BoardSpec, left_paths: Sequence[str], right_path
             continue
         a, b = dets
         if board_spec.kind == "chessboard":
-            pa, pb = a.image_points, b.image_points
-            if not _same_order(pa, pb):
-                pb = pb[::-1].copy()
+            pa = a.image_points
+            pb = _match_order(pa, b.image_points, board_spec.cols, board_spec.rows)
             views.append(View(paths[0], paths[1], detector.obj, pa, pb))
         else:
             common, ia, ib = np.intersect1d(a.ids, b.ids, return_indices=True)
-            if len(common) < MIN_CHARUCO_CORNERS or board_spec.charuco_board().checkCharucoCornersCollinear(
+            if len(common) < MIN_CHARUCO_CORNERS or detector.board.checkCharucoCornersCollinear(
                     common.reshape(-1, 1).astype(np.int32)):
                 missing_pairs += 1
                 for p in paths:

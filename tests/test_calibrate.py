@@ -299,6 +299,26 @@ def test_bad_input_is_one_line_error(bad_dirs, tmp_path, name, args, message):
     assert out.read_text() == "previous calibration\n"  # nothing lost
 
 
+def test_out_in_a_file_is_refused_before_any_work(tmp_path):
+    (tmp_path / "file").write_text("x")
+    proc = run_handar("calibrate", *CHESS, "--left", LEFT, "--out", tmp_path / "file" / "cal.yml", "-q")
+    assert proc.returncode == 2 and "cannot write into" in proc.stderr and "Traceback" not in proc.stderr
+    assert "corners" not in proc.stderr  # refused before the detection
+
+
+def test_corner_order_matched_across_a_pair():
+    """A chessboard found rotated 180 degrees in one image (or 90 for a square board) is reordered to match."""
+    from blender_handar.calibrate import _match_order
+    cols, rows = 4, 3
+    a = np.array([[[30.0 * c + 100, 30.0 * r + 50]] for r in range(rows) for c in range(cols)], np.float32)
+    b = a + np.float32([-40, 0.5])
+    assert np.allclose(_match_order(a, b[::-1], cols, rows), b)
+    sq = np.array([[[30.0 * c, 30.0 * r]] for r in range(4) for c in range(4)], np.float32)
+    rot = sq.reshape(4, 4, 2)
+    turned = np.rot90(rot, 1).reshape(-1, 1, 2)  # the same corners, listed starting from another corner
+    assert np.allclose(_match_order(sq, turned, 4, 4), sq)
+
+
 def test_help_explains_counts():
     proc = run_handar("calibrate", "--help")
     assert proc.returncode == 0 and "INNER corners" in proc.stdout and "--drop-outliers" in proc.stdout

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 HELP = "calibrate one camera or a stereo pair from chessboard or ChArUco images"
@@ -76,8 +77,11 @@ def run(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".yml", ".yaml", ".xml", ".json"):
         raise HandARError(f"--out {out}: calibration files must end in .yml, .yaml, .xml or .json")
-    if out.exists() and out.is_dir():
+    if out.is_dir():
         raise HandARError(f"--out {out} is a folder")
+    parent = next((p for p in out.absolute().parents if p.exists()), None)
+    if parent is None or not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise HandARError(f"--out {out}: cannot write into {parent}")  # say so now, not after the detection
     spec = BoardSpec(args.board, args.cols, args.rows, args.square,
                      args.marker if args.board == "charuco" else None, args.dictionary, args.legacy)
     left, right = expand_images(args.left, args.right, split_pairs=False)
@@ -108,7 +112,10 @@ def run(args) -> int:
                              intrinsics=intrinsics, intrinsics_from=args.intrinsics, debug_dir=args.debug_dir)
     for name, reason in result.rejected:
         print(f"skipped {name}: {reason}", file=sys.stderr)
-    result.save(out)
+    try:
+        result.save(out)
+    except OSError as exc:
+        raise HandARError(f"cannot write {out}: {exc.strerror or exc}") from None
     if args.json:
         if not args.quiet:  # the readable report (per-view errors, outliers) for a human watching stderr
             print(result.report(), file=sys.stderr)
