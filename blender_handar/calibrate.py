@@ -231,22 +231,22 @@ def read_gray(path: str) -> np.ndarray:
     return img
 
 
-def _subpix_window(points: np.ndarray, cap: int = 11) -> int:
-    """Half window for cornerSubPix: OpenCV's usual 11, but never more than ~half the corner spacing (a window
-    that reaches the neighbouring corner pulls the estimate)."""
+def _subpix_window(points: np.ndarray, cap: int = 11, reach: float = 0.5) -> int:
+    """Half window for cornerSubPix: OpenCV's usual 11, but never reaching further than ``reach`` x the corner
+    spacing (a window that reaches the neighbouring corner, or a ChArUco marker, pulls the estimate)."""
     pts = points.reshape(-1, 2)
     if len(pts) < 2:
         return 3
     d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
     d[d == 0] = np.inf
     spacing = float(np.min(d))
-    return int(max(2, min(cap, math.floor(spacing * 0.5) - 1)))
+    return int(max(2, min(cap, math.floor(spacing * reach) - 1)))
 
 
-def _refine(gray, pts):
+def _refine(gray, pts, reach: float = 0.5):
     # OpenCV's 11 suits VGA; high-resolution photos have proportionally wider (blurrier) edges
     cap = max(11, int(round(11 * max(gray.shape) / 800)))
-    win = _subpix_window(pts, cap)
+    win = _subpix_window(pts, cap, reach)
     return cv2.cornerSubPix(gray, np.ascontiguousarray(pts, np.float32).reshape(-1, 1, 2), (win, win), (-1, -1),
                             _SUBPIX_CRITERIA)
 
@@ -296,7 +296,10 @@ class BoardDetector:
         pts = corners.reshape(-1, 1, 2).astype(np.float32)
         if scale != 1.0:
             pts = (pts + 0.5) / scale - 0.5
-        pts = _refine(gray, pts)
+        # CharucoDetector's own corners are off by ~0.7 px (measured on synthetic views): refine them, with a
+        # window that stays inside the white margin around each marker
+        margin = (self.spec.square - self.spec.marker) / (2 * self.spec.square)
+        pts = _refine(gray, pts, reach=min(0.5, margin))
         if self.board.checkCharucoCornersCollinear(ids.reshape(-1, 1)):
             return None
         return Detection(pts.astype(np.float32), ids, "CharucoDetector+cornerSubPix")

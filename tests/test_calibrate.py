@@ -439,6 +439,25 @@ def test_charuco_ids_point_at_the_true_corners(charuco_views):
     assert len(found["left"]) < 24 == len(found["right"]) and found["left"] < found["right"]
 
 
+@pytest.mark.parametrize("marker", [0.02, 0.034])
+def test_charuco_corners_are_subpixel_accurate(marker):
+    """Detected ChArUco corners against the projected truth, also with big markers (a narrow white margin that a
+    too-wide cornerSubPix window would reach into)."""
+    from blender_handar.calibrate import BoardDetector
+    spec = BoardSpec("charuco", 5, 7, 0.04, marker)
+    det = BoardDetector(spec)
+    errors = []
+    for i, (dist, rx, ry, rz, off) in enumerate(POSES[1:4]):
+        rvec, tvec = board_pose(spec, dist, rx, ry, rz, off)
+        img = render_board_view(spec, K_LEFT, D_LEFT, rvec, tvec, (640, 480), noise_sigma=2.0, blur_sigma=0.7, seed=i)
+        d = det.detect(img)
+        assert d is not None and len(d.ids) == 24
+        truth = cv2.projectPoints(spec.object_points()[d.ids], rvec, tvec, K_LEFT, D_LEFT)[0]
+        errors.append(np.linalg.norm((d.image_points - truth).reshape(-1, 2), axis=1))
+    errors = np.concatenate(errors)
+    assert errors.mean() < 0.1 and errors.max() < 0.3
+
+
 def test_board_spec_validation():
     with pytest.raises(HandARError, match="unknown ArUco dictionary"):
         BoardSpec("charuco", 5, 7, 0.04, 0.02, "DICT_NOPE")
