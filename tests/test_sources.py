@@ -518,24 +518,98 @@ def test_cli_live_video_and_save_session(handar, videos, tmp_path):
     np.testing.assert_allclose(load_stereo(tmp_path / "copy" / "calibration.yml").K1, cal.K1)
 
 
-def test_cli_bad_input(handar, videos, data_dir, tmp_path):
+def test_cli_bad_input_subprocess(handar, videos, data_dir, tmp_path):
+    """Through the real `handar` process: exit 2, one line, no traceback, no OpenCV log noise."""
     d = data_dir / "opencv_stereo"
-    _one_line_error(handar("sources", "--cameras", "7", "8"), r"cannot open camera device 7$")
-    _one_line_error(handar("sources", "--sbs-camera", "7"), r"cannot open camera device 7$")
+    _one_line_error(handar("sources", "--cameras", "7", "8"), r"^handar sources: error: cannot open camera device 7$")
     _one_line_error(handar("sources", "--left", tmp_path / "none*.jpg", "--right", d / "right*.jpg"),
                     r"no file matches")
+    _rig((640, 480)).save(tmp_path / "rig640.yml")
+    _one_line_error(handar("sources", "--sbs", videos["sbs"], "--calib", tmp_path / "rig640.yml"),
+                    r"frame size 96x64 does not match the calibration's image size 640x480")
+
+
+class _Result:
+    def __init__(self, returncode, stderr):
+        self.returncode, self.stderr = returncode, stderr
+
+
+@pytest.fixture
+def handar_inproc(capfd):
+    """`handar` run in this process (same dispatcher and error handling, without a Python start per case);
+    capfd also catches what OpenCV writes to the C-level stderr."""
+    from blender_handar import cli
+
+    def run(*args):
+        capfd.readouterr()
+        try:
+            code = cli.main([str(a) for a in args])
+        except SystemExit as exc:
+            code = exc.code
+        return _Result(code, capfd.readouterr().err)
+
+    return run
+
+
+def test_cli_bad_input(handar_inproc, videos, data_dir, tmp_path):
+    handar = handar_inproc
+    d = data_dir / "opencv_stereo"
+    _one_line_error(handar("sources", "--sbs-camera", "7"), r"cannot open camera device 7$")
     _one_line_error(handar("sources", "--left", d / "left*.jpg", "--right", d / "right0*.jpg"), r"differ in count")
     _one_line_error(handar("sources", "--left", d / "left*.jpg"), r"--left and --right go together")
     _one_line_error(handar("sources"), r"choose a frame source")
     _one_line_error(handar("sources", "--session", tmp_path / "nope"), r"session folder not found")
     _one_line_error(handar("sources", "--left", videos["left"], "--right", videos["big"]), r"differ in size")
     _one_line_error(handar("sources", "--sbs", videos["bad"]), r"cannot open video")
-    _rig((640, 480)).save(tmp_path / "rig640.yml")
-    _one_line_error(handar("sources", "--sbs", videos["sbs"], "--calib", tmp_path / "rig640.yml"),
-                    r"frame size 96x64 does not match the calibration's image size 640x480")
+    _one_line_error(handar("sources", "--sbs", videos["sbs"], "--fps", "-3"), r"--fps must be positive")
+    _one_line_error(handar("sources", "--sbs", videos["sbs"], "--frames", "0"), r"--frames must be at least 1")
+    _one_line_error(handar("sources", "--cameras", "0"), r"expected 2 arguments")
     (tmp_path / "corrupt.yml").write_text("%YAML:1.0\nK1: [unterminated\n")
     _one_line_error(handar("sources", "--sbs", videos["sbs"], "--calib", tmp_path / "corrupt.yml"),
                     r"corrupt\.yml")
     _one_line_error(handar("sources", "--left", d / "left*.jpg", "--right", d / "right*.jpg", "--save",
                            tmp_path / "out"), r"--save needs --calib")
+    assert not (tmp_path / "out").exists()
     _one_line_error(handar("sources", "--sbs", videos["sbs"], "--cameras", "0", "1"), r"choose one frame source")
+
+
+def test_cli_snapshot(handar, data_dir, tmp_path):
+    d = data_dir / "opencv_stereo"
+    r = handar("sources", "--left", d / "left*.jpg", "--right", d / "right*.jpg", "--frames", "2", "--snapshot",
+               tmp_path / "snap.png")
+    assert r.returncode == 0, r.stderr
+    snap = cv2.imread(str(tmp_path / "snap.png"))
+    assert snap.shape == (480, 1280, 3)
+    assert (snap[32, 100] == (0, 255, 0)).all() and (snap[100, 640] == (0, 0, 255)).all()  # lines drawn
+    left = cv2.imread(str(d / "left01.jpg"))
+    assert np.array_equal(snap[330:350, 100:300], left[330:350, 100:300])  # the first pair itself, between lines
+
+
+def test_cli_ctrl_c_keeps_the_recording(root, videos, tmp_path):
+    """A live recording is stopped with Ctrl-C: the session is closed, complete and readable."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    cal = StereoCalibration.rectified_identity(np.array([[80.0, 0, 48], [0, 80, 32], [0, 0, 1]]), 0.06, (W, H))
+    cal.save(tmp_path / "rig.yml")
+    env = dict(os.environ, PYTHONPATH=str(root))
+    p = subprocess.Popen([sys.executable, "-m", "blender_handar", "sources", "--sbs", videos["sbs"], "--live",
+                          "--pace", "--fps", "10", "--calib", str(tmp_path / "rig.yml"), "--save",
+                          str(tmp_path / "rec"), "--json"], cwd=root, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20
+    while not (tmp_path / "rec" / "frames.jsonl").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.6)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=20)
+    assert p.returncode == 0 and "Traceback" not in err, err
+    result = json.loads(out)
+    assert result["interrupted"] and 0 < result["pairs_read"] < N
+    s = Session(tmp_path / "rec")
+    assert s.header["complete"] and s.frame_count == result["pairs_read"]
+    for i in range(s.frame_count):
+        left, right = s.read_pair(i)
+        assert decode(left) == decode(right) == result["indices"][i]

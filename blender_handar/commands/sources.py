@@ -38,6 +38,9 @@ def add_arguments(parser) -> None:
                         help="with --save and --calib: store the unrectified pairs and the calibration file itself")
     parser.add_argument("--format", choices=("jpg", "png", "bmp"), default="jpg", help="image format for --save")
     parser.add_argument("--overwrite", action="store_true", help="allow --save into a folder holding a session")
+    parser.add_argument("--snapshot", metavar="IMAGE",
+                        help="save the first pair read side by side with horizontal lines every 32 px (a visual "
+                             "check of rectification: matching points lie on the same line)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
@@ -93,6 +96,8 @@ def run(args) -> int:
                 frame = src.read()
                 if frame is None:
                     break
+                if args.snapshot and not indices:
+                    write_snapshot(args.snapshot, frame)
                 indices.append(frame.index)
                 times.append(frame.time)
                 if writer is not None:
@@ -121,7 +126,7 @@ def run(args) -> int:
         "fps_from_time_stamps": None if measured_fps is None else round(measured_fps, 3),
         "index_gaps": sum(1 for a, b in zip(indices, indices[1:]) if b != a + 1),
         "stats": stats, "indices": indices, "times": [round(t, 6) for t in times],
-        "saved": args.save, "interrupted": interrupted,
+        "saved": args.save, "snapshot": args.snapshot if indices else None, "interrupted": interrupted,
     })
     if args.json:
         print(json.dumps(result))
@@ -141,4 +146,28 @@ def run(args) -> int:
               f"{stats.get('grab_skew_ms_max', 0):.2f} ms")
     if args.save:
         print(f"saved:       {len(indices)} pairs to {args.save}")
+    if args.snapshot and indices:
+        print(f"snapshot:    {args.snapshot}")
     return 0
+
+
+def write_snapshot(path, frame, step: int = 32) -> None:
+    """The pair side by side, horizontal lines every ``step`` px, index and time written on it."""
+    import cv2
+    import numpy as np
+
+    from ..fileio import atomic_path
+
+    image = np.hstack([frame.left, frame.right]).copy()
+    for y in range(step, image.shape[0], step):
+        cv2.line(image, (0, y), (image.shape[1] - 1, y), (0, 255, 0), 1)
+    cv2.line(image, (frame.left.shape[1], 0), (frame.left.shape[1], image.shape[0] - 1), (0, 0, 255), 1)
+    label = f"pair {frame.index}  t = {frame.time:.3f} s"
+    cv2.putText(image, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(image, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+    try:
+        with atomic_path(path) as tmp:
+            if not cv2.imwrite(str(tmp), image):
+                raise HandARError(f"cannot write snapshot {path} (use .png or .jpg)")
+    except cv2.error:
+        raise HandARError(f"cannot write snapshot {path} (use .png or .jpg)") from None
