@@ -270,8 +270,11 @@ class BoardDetector:
         if max(gray.shape) > _DETECT_MAX_SIDE:
             scale = _DETECT_MAX_SIDE / max(gray.shape)
             small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-        det = self._detect_chessboard(gray, small, scale) if self.spec.kind == "chessboard" else \
-            self._detect_charuco(gray, small, scale)
+        if self.spec.kind == "chessboard":
+            return self._detect_chessboard(gray, small, scale)
+        det = self._detect_charuco(gray, small, scale)
+        if det is None and scale != 1.0:  # small markers of a far board may need the full resolution
+            det = self._detect_charuco(gray, gray, 1.0)
         return det
 
     def _detect_chessboard(self, gray, small, scale):
@@ -682,7 +685,8 @@ def run_calibration(board_spec: BoardSpec, left_paths: Sequence[str], right_path
         ry = None
     names = list(flag_names)
     if stereo:
-        names.append("stereo:CALIB_USE_INTRINSIC_GUESS" if refine_stereo and fixed is None else "stereo:CALIB_FIX_INTRINSIC")
+        refined = refine_stereo and fixed is None
+        names.append("stereo:CALIB_USE_INTRINSIC_GUESS" if refined else "stereo:CALIB_FIX_INTRINSIC")
     result = CalibrationResult(calibration, board_spec, cams, views, rejected, float(rms), names, ry,
                                intrinsics_from, missing_pairs)
     if debug and stereo:
