@@ -413,7 +413,7 @@ def _plan_two_hands(o, rng, gentle: bool):
             tgt = key_pos[-1]
         Rp = _pointer_rotation((wob[0][i], wob[1][i], wob[2][i]))
         pts = G.palm_points(pinfo["angles"], shape_p, "right")
-        grab_w = float(np.clip(pinfo["angles"][4] / P.POSTURES["grab"][4], 0.0, 1.0))  # index MCP flexion
+        grab_w = float(np.clip(pinfo["angles"][0] / P.POSTURES["grab"][0], 0.0, 1.0))  # index MCP flexion
         eff_local = (1 - grab_w) * pts["fingertips"][1] + grab_w * pts["grab_point"]
         tgt_cam = G.transform(A, tgt[None])[0]
         Mp = G.make_pose(Rp, tgt_cam - Rp @ eff_local)

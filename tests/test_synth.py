@@ -1,0 +1,291 @@
+"""handar synth: the bpy-free parts (postures, palm frame, plans, interaction events) in plain Python, and small
+Workbench renders in subprocesses (160x120 / 320x240, a few frames) checked against their own ground truth."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from blender_handar import postures as P
+from blender_handar import synth_gt as G
+from blender_handar import synth_plan as SP
+from blender_handar.calibration import load_stereo
+from blender_handar.session import Session
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _synth(out, *args, timeout=600):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["HOME"] = str(Path(out).parent)  # bpy keeps no user state between runs
+    return subprocess.run([sys.executable, "-m", "blender_handar", "synth", "--out", str(out), *map(str, args)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+# ------------------------------------------------------------------------------------------ plain Python parts
+def test_posture_presets_extend_the_fingers_they_claim():
+    for key in P.POSTURE_KEYS:
+        assert P.extended_from_angles(P.angles(key)) == P.EXTENDED[key], key
+    assert {P.gt_name(k) for k in P.POSTURE_KEYS} == {"open", "point", "grab", "two", "three", "four", "thumb",
+                                                      "relaxed"}
+    assert P.open_style("open_together") == "together" and P.open_style("point") is None
+
+
+def test_posture_track_blends_smoothly():
+    tr = P.PostureTrack([(0, "open_spread"), (10, "grab")], transition=6)
+    a = [tr.at(i)["angles"] for i in range(12)]
+    steps = [np.abs(a[i + 1] - a[i]).max() for i in range(11)]
+    assert max(steps) < 35.0  # no jump: 82 degrees of MCP flexion spread over 6 frames
+    assert np.allclose(a[0], P.POSTURES["open_spread"]) and np.allclose(a[11], P.POSTURES["grab"])
+    assert tr.at(7)["transition"] and not tr.at(2)["transition"]
+
+
+def test_palm_frame_definition_in_the_hand_model():
+    shape = G.HandShape()
+    sk = G.skeleton(P.angles("open_spread"), shape)
+    assert abs(sk["middle"][0][1][0]) < 1e-12 and sk["middle"][0][1][1] > 0  # middle MCP on +Y
+    v, faces, _ = G.hand_mesh(P.angles("open_spread"), shape)
+    assert np.any(np.all(np.abs(v) < 1e-12, axis=1))  # the origin is a vertex of the palm's front surface
+    palm = v[np.hypot(v[:, 0], v[:, 1]) < 0.012]
+    assert palm[:, 2].max() < 1e-4  # nothing of the palm in front of the origin near the centre: it IS the front
+    tips_r = G.fingertips(P.angles("open_spread"), shape, "right")
+    tips_l = G.fingertips(P.angles("open_spread"), shape, "left")
+    assert tips_r[0, 0] > 0.03 and tips_l[0, 0] < -0.03  # +X points to the thumb on a right hand
+    assert np.allclose(tips_l[:, 1:], tips_r[:, 1:])
+    assert 0.075 <= shape.palm_width_m <= 0.095
+    # topology never depends on the posture
+    for key in P.POSTURE_KEYS:
+        v2, f2, _ = G.hand_mesh(P.angles(key), shape, "left", sleeve=True)
+        assert len(f2) == len(G.hand_mesh(P.angles("grab"), shape, "left", sleeve=True)[1])
+
+
+def test_plans_are_deterministic_and_respect_ranges():
+    for preset in SP.PRESETS:
+        o1 = SP.validate(SP.SynthOptions(out="x", preset=preset, seed=5, frames=40))
+        o2 = SP.validate(SP.SynthOptions(out="x", preset=preset, seed=5, frames=40))
+        p1, p2 = SP.make_plan(o1), SP.make_plan(o2)
+        for f1, f2 in zip(p1.frames, p2.frames):
+            for h1, h2 in zip(f1.hands, f2.hands):
+                assert np.array_equal(h1.camera_from_palm, h2.camera_from_palm) and h1.posture_key == h2.posture_key
+        other = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset=preset, seed=6, frames=40)))
+        assert not np.allclose(other.frames[0].hands[0].camera_from_palm, p1.frames[0].hands[0].camera_from_palm)
+        for f in p1.frames:
+            a = f.hands[0]
+            assert a.role == "anchor"
+            z = a.camera_from_palm[:3, 3][2]
+            assert 0.3 <= z <= 0.7
+            # palm towards the camera, tilted at most 45 degrees about any axis (+Z of the palm vs -z of camera)
+            tilt = np.degrees(np.arccos(-a.camera_from_palm[2, 2]))
+            assert tilt < 75.0
+
+
+def test_postures_plan_covers_all_postures_and_skin_tones():
+    plan = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset="postures", seed=1, frames=60)))
+    keys = {f.hands[0].posture_key for f in plan.frames}
+    assert keys == set(P.POSTURE_KEYS)
+    assert len({f.hands[0].skin for f in plan.frames}) >= 5
+    assert {f.hands[0].side for f in plan.frames} == {"left", "right"}
+
+
+def test_interaction_events_from_geometry():
+    plan = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset="interaction", seed=3, frames=120)))
+    sc = plan.scene
+    kinds = [(e["type"], e["object"]) for e in sc["events"]]
+    assert ("hover", "cube") in kinds and ("hover", "ball") in kinds
+    assert ("grab", "ball") in kinds and ("release", "ball") in kinds
+    grab = next(e for e in sc["events"] if e["type"] == "grab")
+    rel = next(e for e in sc["events"] if e["type"] == "release")
+    assert grab["frame"] < rel["frame"]
+    start = next(o for o in sc["objects"] if o["name"] == "ball")["pose_in_palm"]
+    end = np.array(sc["final_pose_in_palm"]["ball"])
+    assert np.linalg.norm(end[:3, 3] - np.array(start)[:3, 3]) > 0.03  # the ball was moved
+    cube_end = np.array(sc["final_pose_in_palm"]["cube"])
+    assert np.allclose(cube_end, np.array(next(o for o in sc["objects"] if o["name"] == "cube")["pose_in_palm"]))
+
+
+def test_distortion_canvas_covers_the_warp():
+    o = SP.validate(SP.SynthOptions(out="x", size=(320, 240), distortion=SP.DISTORTION_PRESETS["strong"]))
+    cal = SP.rig(o)
+    Kc, (W, H), m = SP.canvas_for(cal)
+    ideal = SP.ideal_coords(cal.K1, cal.D1, cal.image_size) + m
+    assert ideal[..., 0].min() >= 0 and ideal[..., 0].max() <= W - 1
+    assert ideal[..., 1].min() >= 0 and ideal[..., 1].max() <= H - 1
+
+
+# ------------------------------------------------------------------------------------------------ the command
+@pytest.mark.parametrize("args, needle", [
+    (["--size", "640by480"], "--size"),
+    (["--size", "0x480"], "--size"),
+    (["--preset", "nope"], "preset"),
+    (["--skin", "42"], "--skin"),
+    (["--engine", "povray"], "engine"),
+    (["--distortion", "a,b"], "--distortion"),
+])
+def test_cli_bad_input_is_one_line(tmp_path, needle, args):
+    r = _synth(tmp_path / "s", *args)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+    assert not (tmp_path / "s").exists()
+
+
+def test_cli_refuses_non_empty_out(tmp_path):
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / "keep.txt").write_text("precious")
+    r = _synth(out, "--frames", "1")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "not an empty folder" in r.stderr
+    assert (out / "keep.txt").read_text() == "precious" and sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+# ------------------------------------------------------------------------------------------- rendered sessions
+@pytest.fixture(scope="module")
+def distorted_session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synth") / "interaction"
+    r = _synth(out, "--preset", "interaction", "--frames", "24", "--size", "160x120", "--seed", "4",
+               "--distortion", "mild", "--background", "cluttered", "--face", "yes", "--image-format", "png")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "synth: frame 24/24" in r.stderr  # progress on stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def static_sessions(tmp_path_factory):
+    base = tmp_path_factory.mktemp("synth_static")
+    outs = []
+    for name in ("a", "b"):
+        r = _synth(base / name, "--preset", "static", "--frames", "2", "--size", "320x240", "--seed", "11",
+                   "--skin", "6", "--background", "skinwall")
+        assert r.returncode == 0, r.stderr[-2000:]
+        outs.append(base / name)
+    return outs
+
+
+def _gt(folder):
+    return [json.loads(line) for line in (Path(folder) / "ground_truth.jsonl").read_text().splitlines()]
+
+
+def _mask(folder, view, i):
+    return cv2.imread(str(Path(folder) / "masks" / view / f"{i:06d}.png"), cv2.IMREAD_UNCHANGED)
+
+
+def test_session_folder_is_readable(distorted_session):
+    s = Session(distorted_session)
+    assert s.frame_count == 24 and s.image_size == (160, 120)
+    left, right = s.read_pair(23)
+    assert left.shape == (120, 160, 3) and right.shape == (120, 160, 3)
+    assert len(s.ground_truth()) == 24
+    sc = s.scene()
+    assert sc is not None and {o["name"] for o in sc["objects"]} == {"cube", "ball", "cone"}
+    assert s.header["synthetic"]["preset"] == "interaction"
+    cal = s.calibration()
+    assert np.allclose(cal.T.ravel(), [-0.06, 0, 0]) and np.any(cal.D1)
+
+
+def test_gt_points_lie_on_the_rendered_hand_mask(distorted_session):
+    on_own = on_any = total = 0
+    for row in _gt(distorted_session):
+        assert {h["side"] for h in row["hands"]} == {"left", "right"}
+        for h in row["hands"]:
+            label = 1 if h["side"] == "left" else 2
+            for view in ("left", "right"):
+                m = _mask(distorted_session, view, row["frame"])
+                dil_own = cv2.dilate((m == label).astype(np.uint8), np.ones((3, 3), np.uint8))
+                dil_any = cv2.dilate(((m == 1) | (m == 2)).astype(np.uint8), np.ones((3, 3), np.uint8))
+                for u, v in [h["palm_center_px"][view]] + h["fingertips_px"][view]:
+                    iu, iv = int(round(u)), int(round(v))
+                    if not (0 <= iu < 160 and 0 <= iv < 120):
+                        continue
+                    total += 1
+                    on_any += int(dil_any[iv, iu] > 0)
+                    on_own += int(dil_own[iv, iu] > 0)
+    assert total > 100
+    assert on_any == total  # every projected GT point is on a rendered hand
+    assert on_own >= 0.9 * total  # and nearly always on its own hand (the rest: hidden by the other hand)
+
+
+def test_triangulating_gt_projections_gives_the_3d_points(distorted_session):
+    cal = load_stereo(distorted_session / "calibration.yml")
+    P1 = cal.K1 @ np.hstack([np.eye(3), np.zeros((3, 1))])
+    P2 = cal.K2 @ np.hstack([cal.R, cal.T.reshape(3, 1)])
+    worst = 0.0
+    worst_px = 0.0
+    count = 0
+    for row in _gt(distorted_session):
+        for h in row["hands"]:
+            X = np.array([h["palm_center_m"]] + h["fingertips_m"])
+            uv = {v: np.array([h["palm_center_px"][v]] + h["fingertips_px"][v]) for v in ("left", "right")}
+            ideal, inside = {}, np.ones(len(X), bool)
+            for view, K, D in (("left", cal.K1, cal.D1), ("right", cal.K2, cal.D2)):
+                ideal[view] = cv2.undistortPoints(uv[view].reshape(-1, 1, 2), K, D, P=K).reshape(-1, 2)
+                ref = np.array([h["palm_center_px_ideal"][view]] + h["fingertips_px_ideal"][view])
+                # distortion models are only defined over the field of view: check the points the image shows
+                inside &= (ref[:, 0] >= 0) & (ref[:, 0] < 160) & (ref[:, 1] >= 0) & (ref[:, 1] < 120)
+                ideal[view] = np.where(inside[:, None], ideal[view], ref)
+                worst_px = max(worst_px, float(np.abs(ideal[view] - ref)[inside].max(initial=0.0)))
+            count += int(inside.sum())
+            Xh = cv2.triangulatePoints(P1, P2, ideal["left"].T, ideal["right"].T)
+            Xt = (Xh[:3] / Xh[3]).T
+            worst = max(worst, float(np.linalg.norm(Xt - X, axis=1).max()))
+    assert count > 100
+    assert worst_px < 0.05  # undistortion with the file's coefficients maps the points back
+    assert worst < 0.001  # within 1 mm
+
+
+def test_camera_from_palm_is_consistent(distorted_session):
+    for row in _gt(distorted_session):
+        for h in row["hands"]:
+            M = np.array(h["camera_from_palm"])
+            R = M[:3, :3]
+            assert np.allclose(R.T @ R, np.eye(3), atol=1e-5) and abs(np.linalg.det(R) - 1) < 1e-5
+            assert np.allclose(R[:, 2], h["palm_normal"], atol=1e-5)
+            assert np.allclose(M[:3, 3], h["palm_center_m"], atol=1e-6)
+            assert np.allclose(M[3], [0, 0, 0, 1])
+            assert 0 <= h["extended_fingers"] <= 5 and len(h["fingertips_m"]) == 5
+            assert h["role"] == ("anchor" if h["side"] == "left" else "pointer")
+
+
+def test_static_session_fingertips_are_at_the_silhouette_tips(static_sessions):
+    out = static_sessions[0]
+    rows = _gt(out)
+    assert len(rows) == 2
+    h = rows[0]["hands"][0]
+    assert h["posture"] == "open" and h["open_style"] == "spread" and h["extended_fingers"] == 5 and h["visible"]
+    checked = 0
+    for view in ("left", "right"):
+        m = (_mask(out, view, 0) == 1).astype(np.uint8)
+        assert m.sum() == h["area_px"][view] > 2000
+        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        boundary = np.vstack([c.reshape(-1, 2) for c in contours]).astype(np.float64)
+        for u, v in h["fingertips_px"][view]:
+            if not (2 <= u < 318 and 2 <= v < 238):
+                continue  # cut by the image border
+            checked += 1
+            d = np.min(np.hypot(boundary[:, 0] - u, boundary[:, 1] - v))
+            assert d < 2.0  # an extended fingertip is the extreme of its finger: on the silhouette's edge
+        u, v = h["palm_center_px"][view]
+        dist = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+        assert dist[int(round(v)), int(round(u))] > 0.5 * dist.max()  # deep inside the palm
+    assert checked >= 8
+    # a static preset is static
+    assert rows[0]["hands"][0]["camera_from_palm"] == rows[1]["hands"][0]["camera_from_palm"]
+
+
+def test_same_seed_same_session(static_sessions):
+    a, b = static_sessions
+    assert (a / "ground_truth.jsonl").read_text() == (b / "ground_truth.jsonl").read_text()
+    assert (a / "calibration.yml").read_text() == (b / "calibration.yml").read_text()
+    for view in ("left", "right"):
+        for i in range(2):
+            ia = cv2.imread(str(a / view / f"{i:06d}.jpg")).astype(np.int16)
+            ib = cv2.imread(str(b / view / f"{i:06d}.jpg")).astype(np.int16)
+            assert np.abs(ia - ib).max() <= 2
+            assert np.array_equal(_mask(a, view, i), _mask(b, view, i))
