@@ -393,7 +393,7 @@ class _quiet_opencv:
         cv2.setLogLevel(self.level)
 
 
-def _open_capture(target, size=None, fps=None):
+def _open_capture(target, size=None, fps=None, buffer_size=None):
     """cv2.VideoCapture for a device index or a video path, or a HandARError one-liner."""
     import cv2
 
@@ -408,7 +408,8 @@ def _open_capture(target, size=None, fps=None):
                 cap.set(cv2.CAP_PROP_FRAME_HEIGHT, int(size[1]))
             if fps:
                 cap.set(cv2.CAP_PROP_FPS, float(fps))
-            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)  # newest frame, not a backlog (V4L2 honours it)
+            if buffer_size:
+                cap.set(cv2.CAP_PROP_BUFFERSIZE, int(buffer_size))  # driver buffers (V4L2 honours it)
         return cap
     path = os.path.expanduser(str(target))
     if not os.path.isfile(path):
@@ -434,7 +435,7 @@ class CaptureSource(FrameSource):
 
     def __init__(self, left, right=None, *, sbs: bool = False, live: bool | None = None, pace: bool = False,
                  fps: float | None = None, size: tuple[int, int] | None = None, queue_size: int | None = None,
-                 frame_timeout: float = 5.0):
+                 frame_timeout: float = 5.0, buffer_size: int | None = None):
         super().__init__()
         if (right is None) != bool(sbs):
             raise ValueError("give left and right, or one side-by-side capture with sbs=True")
@@ -457,6 +458,7 @@ class CaptureSource(FrameSource):
         self.failed_grabs = 0
         self._skew_max = 0.0
         self._skew_sum = 0.0
+        self.buffer_size = buffer_size
         try:
             self._open(size, fps)
         except BaseException:
@@ -471,10 +473,11 @@ class CaptureSource(FrameSource):
         if size:
             cap_size = (int(size[0]), int(size[1]))
         for t in self.targets:
-            self._caps.append(_open_capture(t, cap_size, fps if self.is_camera else None))
-        rates = [c.get(cv2.CAP_PROP_FPS) for c in self._caps]
-        file_fps = rates[0] if rates and np.isfinite(rates[0]) and rates[0] > 0 else 0.0
-        self.fps = float(fps or file_fps or DEFAULT_IMAGE_FPS)
+            self._caps.append(_open_capture(t, cap_size, fps if self.is_camera else None, self.buffer_size))
+        rate = self._caps[0].get(cv2.CAP_PROP_FPS)
+        rate = float(rate) if np.isfinite(rate) and rate > 0 else 0.0
+        # files: --fps overrides the file's rate; cameras: the rate the driver reports after the request
+        self.fps = float((rate or fps) if self.is_camera else (fps or rate)) or DEFAULT_IMAGE_FPS
         if not self.is_camera:
             counts = [int(c.get(cv2.CAP_PROP_FRAME_COUNT)) for c in self._caps]
             if len(counts) == 2 and min(counts) > 0 and counts[0] != counts[1]:
@@ -752,7 +755,8 @@ def detect_file_kind(pattern: str) -> str:
     if ext in IMAGE_EXTENSIONS:
         return "images"
     if not os.path.exists(p):
-        raise HandARError(f"no file matches {pattern!r}")
+        hint = " (for camera devices use --cameras I J or --sbs-camera I)" if p.isdigit() else ""
+        raise HandARError(f"no file matches {pattern!r}{hint}")
     return "videos"
 
 

@@ -613,3 +613,26 @@ def test_cli_ctrl_c_keeps_the_recording(root, videos, tmp_path):
     for i in range(s.frame_count):
         left, right = s.read_pair(i)
         assert decode(left) == decode(right) == result["indices"][i]
+
+
+def test_camera_path_with_files_standing_in(videos, monkeypatch):
+    """The camera code path (device indices) on real captures of the test videos: live, monotonic time stamps,
+    and a camera that stops delivering (here: the file ends) is reported, not taken for the end of the stream."""
+    import blender_handar.sources as sources
+
+    real_open = sources._open_capture
+    files = {0: videos["left"], 1: videos["right"]}
+    monkeypatch.setattr(sources, "_open_capture", lambda target, *a: real_open(files[target]))
+    src = open_source(SourceSpec("cameras", left=0, right=1, fps=60), calibration=None)
+    assert src.is_live and src.frame_count is None and src.kind == "cameras"
+    src.frame_timeout = 0.3
+    got = []
+    with pytest.raises(HandARError, match=r"camera 0 \(left\) \+ camera 1 \(right\) stopped delivering frames"):
+        while True:
+            f = src.read()
+            got.append(f)
+            time.sleep(0.005)
+    src.close()
+    assert got and [check_pair(f) for f in got] == [f.index for f in got]
+    assert all(b.time > a.time for a, b in zip(got, got[1:]))
+    assert src.stats["failed_grabs"] > 0 and not src.running
