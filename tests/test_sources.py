@@ -636,3 +636,38 @@ def test_camera_path_with_files_standing_in(videos, monkeypatch):
     assert got and [check_pair(f) for f in got] == [f.index for f in got]
     assert all(b.time > a.time for a, b in zip(got, got[1:]))
     assert src.stats["failed_grabs"] > 0 and not src.running
+
+
+def test_rectifier_on_real_pairs(data_dir):
+    """OpenCV's real chessboard pairs, through the glob source and the Rectifier with a stereo calibration made
+    here: matching corners end up on the same row (the raw pairs are several pixels apart)."""
+    d = data_dir / "opencv_stereo"
+    obj = np.zeros((54, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:9, 0:6].T.reshape(-1, 2) * 0.025
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
+
+    def corners(img):
+        g = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        ok, c = cv2.findChessboardCorners(g, (9, 6), cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+        return cv2.cornerSubPix(g, c, (11, 11), (-1, -1), crit)[:, 0] if ok else None
+
+    frames = list(open_source(SourceSpec("images", left=str(d / "left*.jpg"), right=str(d / "right*.jpg"))))
+    found = [(corners(f.left), corners(f.right)) for f in frames]
+    found = [(a, b) for a, b in found if a is not None and b is not None]
+    assert len(found) >= 10
+    size = (640, 480)
+    objs = [obj] * len(found)
+    _, K1, D1, _, _ = cv2.calibrateCamera(objs, [a for a, _ in found], size, None, None)
+    _, K2, D2, _, _ = cv2.calibrateCamera(objs, [b for _, b in found], size, None, None)
+    _, K1, D1, K2, D2, R, T, _, _ = cv2.stereoCalibrate(objs, [a for a, _ in found], [b for _, b in found], K1, D1,
+                                                        K2, D2, size, flags=cv2.CALIB_FIX_INTRINSIC)
+    rect = Rectifier(StereoCalibration(K1, D1, K2, D2, R, T, size))
+    raw_dy = np.mean([np.abs(a[:, 1] - b[:, 1]).mean() for a, b in found])
+    dys = []
+    for f in frames:
+        g = rect(f)
+        a, b = corners(g.left), corners(g.right)
+        if a is not None and b is not None:
+            dys.append(np.abs(a[:, 1] - b[:, 1]).mean())
+    assert len(dys) >= 10
+    assert raw_dy > 2.0 and np.mean(dys) < 0.5, (raw_dy, np.mean(dys))
