@@ -381,7 +381,8 @@ class CalibrationResult:
             board=self.board.to_json(),
             flags=self.flags,
             rejected=[{"image": n, "reason": r} for n, r in self.rejected],
-            per_view=[{"left": v.left, **({"right": v.right} if v.right else {}), "errors": v.errors,
+            per_view=[{**({"left": v.left, "right": v.right} if v.right else {"image": v.left, "left": v.left}),
+                       "errors": v.errors,
                        "corners": int(len(v.obj)), "outlier": v.outlier, "dropped": v.dropped} for v in self.views],
             outliers=[v.name for v in self.views if v.outlier],
         )
@@ -576,7 +577,7 @@ def run_calibration(board_spec: BoardSpec, left_paths: Sequence[str], right_path
                 size, first = shape, p
             elif shape != size:
                 raise HandARError(f"image sizes differ: {p} is {shape[0]}x{shape[1]}, {first} is "
-                                  f"{size[0]}x{size[1]}")
+                                  f"{size[0]}x{size[1]} (calibrate one resolution and orientation at a time)")
             det = detector.detect(gray)
             dets.append(det)
             say(f"[{i + 1}/{total}] {p}: " + (f"{len(det.ids)} corners" if det else "board not found"))

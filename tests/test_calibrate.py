@@ -74,6 +74,7 @@ def test_left_camera_matches_opencv_reference(left_run):
     assert res["images_used"] == 13 and res["images_rejected"] == []
     assert "R" not in res and "T" not in res and "baseline_m" not in res
     assert len(res["per_view"]) == 13 and all(0 < v["errors"][0] < 1.0 for v in res["per_view"])
+    assert Path(res["per_view"][0]["image"]).name == "left01.jpg"
     assert "CALIB_FIX_ASPECT_RATIO" in res["flags"]
     assert "[13/13]" in proc.stderr  # progress on stderr
 
@@ -137,16 +138,20 @@ def _find(gray):
     return cv2.cornerSubPix(gray, c, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 1e-4))
 
 
-def test_rectified_pairs_share_rows(stereo_run):
-    """Rectify every pair with maps built from the YAML by plain OpenCV, find the corners again in the rectified
-    images: matching corners must lie on the same row."""
+@pytest.mark.parametrize("maps", ["plain OpenCV", "StereoCalibration.rectify_maps"])
+def test_rectified_pairs_share_rows(stereo_run, maps):
+    """Rectify every pair with maps built from the YAML (by plain OpenCV, or by HandAR's own rectify_maps), find
+    the corners again in the rectified images: matching corners must lie on the same row."""
     _, out, _ = stereo_run
-    fs = cv2.FileStorage(str(out), cv2.FILE_STORAGE_READ)
-    m = {k: fs.getNode(k).mat() for k in ("K1", "D1", "K2", "D2", "R1", "R2", "P1", "P2")}
-    w, h = (int(v) for v in fs.getNode("image_size").mat().ravel())
-    fs.release()
-    m1 = cv2.initUndistortRectifyMap(m["K1"], m["D1"], m["R1"], m["P1"], (w, h), cv2.CV_32FC1)
-    m2 = cv2.initUndistortRectifyMap(m["K2"], m["D2"], m["R2"], m["P2"], (w, h), cv2.CV_32FC1)
+    if maps == "plain OpenCV":
+        fs = cv2.FileStorage(str(out), cv2.FILE_STORAGE_READ)
+        m = {k: fs.getNode(k).mat() for k in ("K1", "D1", "K2", "D2", "R1", "R2", "P1", "P2")}
+        w, h = (int(v) for v in fs.getNode("image_size").mat().ravel())
+        fs.release()
+        m1 = cv2.initUndistortRectifyMap(m["K1"], m["D1"], m["R1"], m["P1"], (w, h), cv2.CV_32FC1)
+        m2 = cv2.initUndistortRectifyMap(m["K2"], m["D2"], m["R2"], m["P2"], (w, h), cv2.CV_32FC1)
+    else:
+        m1, m2 = load_calibration(out).rectify_maps()  # CV_16SC2 maps, as the frame sources use them
     dys, epi = [], []
     for lp in sorted(STEREO.glob("left*.jpg")):
         gl = cv2.remap(cv2.imread(str(lp), 0), *m1, cv2.INTER_LINEAR)
