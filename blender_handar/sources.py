@@ -489,9 +489,7 @@ class CaptureSource(FrameSource):
         self._t0 = None
         first = self._grab_pair(0)
         if first is None:
-            what = "camera" if self.is_camera else "video"
-            raise HandARError(f"{what} {self._names[0]}"
-                              f"{'' if self.sbs else ' / ' + self._names[1]} delivered no frame")
+            raise HandARError(f"{self.description} delivered no frame")
         self.image_size = first.image_size
         self._queue.put(first)
         self._thread = threading.Thread(target=self._run, name=f"handar-capture {self.description}", daemon=True)

@@ -671,3 +671,13 @@ def test_rectifier_on_real_pairs(data_dir):
             dys.append(np.abs(a[:, 1] - b[:, 1]).mean())
     assert len(dys) >= 10
     assert raw_dy > 2.0 and np.mean(dys) < 0.5, (raw_dy, np.mean(dys))
+
+
+def test_empty_video_is_an_error(tmp_path):
+    path = tmp_path / "empty.avi"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (W, H))
+    vw.release()
+    if not path.exists() or path.stat().st_size == 0:
+        path.write_bytes(b"")
+    with pytest.raises(HandARError, match=r"empty\.avi"):
+        open_source(SourceSpec("sbs-video", path=str(path)))
