@@ -846,7 +846,7 @@ def add_source_arguments(parser, kinds=ALL_ARGUMENT_KINDS, required: bool = True
     if {"files", "sbs"} & set(kinds):
         g.add_argument("--live", action="store_true",
                        help="read video files like a camera: newest pair only, older pairs dropped")
-        g.add_argument("--pace", action="store_true", help="deliver pairs no faster than --fps (real-time replay)")
+        g.add_argument("--pace", action="store_true", help="deliver pairs no faster than the video's frame rate (or --fps): real-time replay")
     if {"cameras", "sbs-camera"} & set(kinds):
         g.add_argument("--camera-size", metavar="WxH", type=_size_arg,
                        help="requested camera resolution (of each camera; of the whole frame for --sbs-camera)")

@@ -26,7 +26,19 @@ HELP = "probe a frame source (cameras, videos, image globs, a session) and show 
 LIVE_DEFAULT_FRAMES = 100
 
 
+EXAMPLES = """examples:
+  handar sources --left 'DIR/left*.jpg' --right 'DIR/right*.jpg'
+  handar sources --left left.mp4 --right right.mp4 --live --pace
+  handar sources --sbs stereo.avi --calib stereo.yml --snapshot check.png
+  handar sources --cameras 0 1 --calib stereo.yml --seconds 30 --save rec/   (Ctrl-C stops and keeps it)
+  handar sources --session rec/ --json"""
+
+
 def add_arguments(parser) -> None:
+    import argparse
+
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = EXAMPLES
     add_source_arguments(parser)
     parser.add_argument("--calib", metavar="FILE", help="stereo calibration (OpenCV YAML): rectify every pair")
     parser.add_argument("--frames", type=int, metavar="N",
