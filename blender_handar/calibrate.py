@@ -39,6 +39,7 @@ from .errors import HandARError
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm")
 MIN_VIEWS = 3          # Zhang's method needs three views of a plane for all intrinsics
 MIN_CHARUCO_CORNERS = 6
+MAX_RMS_PX = 25.0      # above this a calibration has failed (wrong pairing, wrong board): refuse to write it
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 1e-4)
 _CALIB_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-7)
 _DETECT_MAX_SIDE = 1600  # larger images are searched downscaled, then refined at full resolution
@@ -466,17 +467,34 @@ def _calib_flags(fix_aspect: bool, rational: bool, zero_tangent: bool) -> tuple[
     return flags, names
 
 
+def _model_flags(n_coeffs: int) -> int:
+    """The distortion-model flags OpenCV needs to use ``n_coeffs`` coefficients (8: rational, 12: + thin prism,
+    14: + tilted sensor)."""
+    flags = 0
+    if n_coeffs > 5:
+        flags |= cv2.CALIB_RATIONAL_MODEL
+    if n_coeffs > 8:
+        flags |= cv2.CALIB_THIN_PRISM_MODEL
+    if n_coeffs > 12:
+        flags |= cv2.CALIB_TILTED_MODEL
+    return flags
+
+
 def _calibrate_camera(obj, img, size, flags) -> tuple[CameraCalibration, list[float]]:
     K0 = np.eye(3)  # with FIX_ASPECT_RATIO OpenCV keeps fx/fy of the guess: 1:1
+    n_dist = 8 if flags & cv2.CALIB_RATIONAL_MODEL else 5  # with the rational model OpenCV returns 14 (6 zeros)
+    D0 = np.zeros((1, n_dist))
     try:
-        rms, K, D, _, _, _, _, per_view = cv2.calibrateCameraExtended(obj, img, size, K0, None, flags=flags,
+        rms, K, D, _, _, _, _, per_view = cv2.calibrateCameraExtended(obj, img, size, K0, D0, flags=flags,
                                                                      criteria=_CALIB_CRITERIA)
     except cv2.error as exc:
         raise HandARError(f"calibration failed ({_cv_message(exc)}); add views with the board tilted in "
                           f"different directions") from None
-    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(D))):
-        raise HandARError("calibration diverged; add views with the board tilted in different directions")
-    return CameraCalibration(K, D.reshape(1, -1), size, float(rms)), [float(e) for e in np.ravel(per_view)]
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(D)) and np.isfinite(rms) and rms < MAX_RMS_PX):
+        raise HandARError(f"calibration diverged (RMS {rms:.3g} px); check --cols/--rows/--square and add views "
+                          f"with the board tilted in different directions")
+    D = D.reshape(1, -1)[:, :n_dist]
+    return CameraCalibration(K, D, size, float(rms)), [float(e) for e in np.ravel(per_view)]
 
 
 def _fixed_camera_errors(obj, img, cam: CameraCalibration) -> tuple[float, list[float]]:
@@ -640,19 +658,22 @@ def run_calibration(board_spec: BoardSpec, left_paths: Sequence[str], right_path
         say(f"stereo calibration from {len(active)} pairs")
         sflags = (cv2.CALIB_USE_INTRINSIC_GUESS | flags) if refine_stereo and fixed is None else cv2.CALIB_FIX_INTRINSIC
         c1, c2 = cams
+        sflags |= _model_flags(max(c1.D.size, c2.D.size))  # else stereoCalibrate uses only 5 coefficients
         try:
             out = cv2.stereoCalibrateExtended(obj, sides[0], sides[1], c1.K.copy(), c1.D.copy(), c2.K.copy(),
                                               c2.D.copy(), size, None, None, flags=sflags, criteria=_CALIB_CRITERIA)
         except cv2.error as exc:
             raise HandARError(f"stereo calibration failed ({_cv_message(exc)})") from None
         rms, K1, D1, K2, D2, R, T, E, F = out[:9]
+        D1 = D1.reshape(1, -1)[:, :c1.D.size]  # OpenCV pads to 14 with the rational model
+        D2 = D2.reshape(1, -1)[:, :c2.D.size]
         per_view = np.asarray(out[11]).reshape(-1, 2)
-        if not np.all(np.isfinite(T)) or np.linalg.norm(T) == 0:
-            raise HandARError("stereo calibration diverged; check that left and right images are paired correctly")
+        if not (np.all(np.isfinite(T)) and np.linalg.norm(T) > 0 and np.isfinite(rms) and rms < MAX_RMS_PX):
+            raise HandARError(f"stereo calibration diverged (RMS {rms:.3g} px); check that the left and right images "
+                              f"are paired correctly and were taken at the same moment")
         if refine_stereo and fixed is None:
-            cams = [CameraCalibration(K1, D1.reshape(1, -1), size, c1.rms),
-                    CameraCalibration(K2, D2.reshape(1, -1), size, c2.rms)]
-        cal = StereoCalibration(K1, D1.reshape(1, -1), K2, D2.reshape(1, -1), R, T, size, E=E, F=F, rms=float(rms))
+            cams = [CameraCalibration(K1, D1, size, c1.rms), CameraCalibration(K2, D2, size, c2.rms)]
+        cal = StereoCalibration(K1, D1, K2, D2, R, T, size, E=E, F=F, rms=float(rms))
         cal.rectify(alpha=alpha)
         return cams, cal, float(rms), per_view.tolist()
 

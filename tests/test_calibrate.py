@@ -232,6 +232,19 @@ def test_fixed_intrinsics_from_a_file(stereo_run, tmp_path):
     assert again["intrinsics_from"] == [str(out)]
 
 
+def test_rational_and_zero_tangent_models(tmp_path):
+    """8 coefficients, tangential ones zero; the pair step must use all 8 too (with 5 it diverges)."""
+    res = _json(run_handar("calibrate", *CHESS, "--left", LEFT, "--right", RIGHT, "--rational", "--zero-tangent",
+                           "--out", tmp_path / "r.yml", "--json"))
+    for cam in res["cameras"]:
+        dist = cam["dist"]
+        assert len(dist) == 8 and dist[2] == 0 and dist[3] == 0 and dist[0] != 0
+    assert set(res["flags"]) >= {"CALIB_RATIONAL_MODEL", "CALIB_ZERO_TANGENT_DIST"}
+    assert res["rms"] < 1.0 and res["baseline_m"] == pytest.approx(0.084, abs=0.003)
+    assert res["rectified_y_error_px"] < 0.5
+    assert load_calibration(tmp_path / "r.yml").D2.shape == (1, 8)
+
+
 def test_high_resolution_images_scale_the_intrinsics(tmp_path):
     """Photos above 1600 px are searched downscaled and refined at full resolution: the same views enlarged 2.6x
     give K scaled by 2.6 (pixel centres: c' = 2.6 (c + 0.5) - 0.5)."""
@@ -461,6 +474,18 @@ def test_charuco_corners_are_subpixel_accurate(marker):
         errors.append(np.linalg.norm((d.image_points - truth).reshape(-1, 2), axis=1))
     errors = np.concatenate(errors)
     assert errors.mean() < 0.1 and errors.max() < 0.3
+
+
+def test_legacy_charuco_layout():
+    """Boards printed by OpenCV < 4.6 with an even number of rows have another layout: --legacy finds them."""
+    from blender_handar.calibrate import BoardDetector
+    new, old = BoardSpec("charuco", 5, 6, 0.04, 0.02), BoardSpec("charuco", 5, 6, 0.04, 0.02, legacy=True)
+    rvec, tvec = board_pose(old, 0.45, 10, -10, 0)
+    img = render_board_view(old, K_LEFT, None, rvec, tvec, (640, 480))
+    found = BoardDetector(old).detect(img)
+    assert found is not None and len(found.ids) == 20
+    wrong = BoardDetector(new).detect(img)
+    assert wrong is None or len(wrong.ids) < 20
 
 
 def test_board_spec_validation():
