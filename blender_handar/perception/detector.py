@@ -24,7 +24,8 @@ class HandDetector:
 
     def __init__(self, work_width: int = 256, max_hands: int = 2, use_faces: bool = True, adapt: bool = True,
                  face_interval: int = 10, threshold: int = 60, skin_model: SkinModel | None = None,
-                 min_area_frac: float = 0.004, blob_size: int = 72):
+                 min_area_frac: float = 0.004, blob_size: int = 72,
+                 low_ratio: float = 0.6):
         self.work_width = int(work_width)
         self.max_hands = int(max_hands)
         self.use_faces = use_faces
@@ -34,7 +35,9 @@ class HandDetector:
         self.skin = skin_model or SkinModel()
         self.min_area_frac = float(min_area_frac)
         self.blob_size = int(blob_size)
+        self.low_ratio = float(low_ratio)
         self._frame = 0
+        self._gray = None
         self._faces_small: list = []
         self.last_faces: list = []     # face boxes (full resolution) of the last detect()
         self.last_candidates: list = []  # (Hand at work res, score, reason) for debugging
@@ -88,11 +91,18 @@ class HandDetector:
 
     def _mask_from_prob(self, p: np.ndarray) -> np.ndarray:
         p = cv2.GaussianBlur(p, (3, 3), 0)
-        m = (p >= self.threshold).astype(np.uint8)
+        # hysteresis: pixels above the low threshold are kept when connected to a pixel above the high one
+        low = (p >= int(self.threshold * self.low_ratio)).astype(np.uint8)
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
-        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
-        return m
+        low = cv2.morphologyEx(low, cv2.MORPH_OPEN, k)
+        low = cv2.morphologyEx(low, cv2.MORPH_CLOSE, k)
+        n, lab = cv2.connectedComponents(low, connectivity=8)
+        if n <= 1:
+            return low
+        strong = np.zeros(n, bool)
+        strong[np.unique(lab[p >= self.threshold])] = True
+        strong[0] = False
+        return strong[lab].astype(np.uint8)
 
     def segment(self, image) -> np.ndarray:
         """uint8 0/255 skin / hand-candidate mask at the image's full resolution."""
@@ -113,6 +123,25 @@ class HandDetector:
         return np.where(up >= 128, 255, 0).astype(np.uint8)
 
     # ---------------------------------------------------------------------------------------------------------
+    def _context(self, hand: Hand, lab: np.ndarray, j: int, m01: np.ndarray) -> dict:
+        """Cues from around the blob: ``frag`` = other skin pixels near it relative to its area (a face breaks
+        into many skin fragments around the eyes, glasses and beard; a hand stands alone against the room);
+        ``dark_above`` = share of dark pixels just above it (hair above a face; wall or ceiling above a hand)."""
+        H, W = lab.shape
+        x, y, w, h = hand.bbox
+        gx, gy = int(0.3 * w) + 2, int(0.3 * h) + 2
+        x0, y0, x1, y1 = max(0, x - gx), max(0, y - gy), min(W, x + w + gx), min(H, y + h + gy)
+        win = lab[y0:y1, x0:x1]
+        other = int(np.count_nonzero(m01[y0:y1, x0:x1])) - int(np.count_nonzero(win == j))
+        out = {"frag": other / max(1.0, hand.area)}
+        g = self._gray
+        if g is not None:
+            bh = max(2, int(0.35 * h))
+            band = g[max(0, y - bh):max(0, y), x:x + w]
+            med = float(np.median(g[::4, ::4])) if g.size else 128.0
+            out["dark_above"] = float(np.mean(band < 0.45 * med)) if band.size else 0.0
+        return out
+
     def _score(self, hand: Hand, img_wh, face_boxes) -> tuple[float, str]:
         """Hand-likeness in 0..1 with the reason for a rejection (explainable)."""
         iw, ih = img_wh
@@ -134,7 +163,15 @@ class HandDetector:
             if fx + 0.1 * fw <= cx <= fx + 0.9 * fw and fy + fh <= cy <= fy + 1.9 * fh and hand.extended_fingers < 4:
                 return 0.0, "neck (under a face)"
         ar = hand.details.get("area_ratio", 2.0)
+        dark = hand.details.get("dark_above", 0.0)
+        if dark >= 0.7 and hand.extended_fingers <= 3:
+            return 0.0, f"dark above ({dark:.2f}): hair over a face"
         score = 1.0
+        if dark > 0.35:
+            score *= 1.0 - 0.8 * (dark - 0.35)
+        frag = hand.details.get("frag", 0.0)
+        if frag > 0.4:
+            score *= max(0.3, 1.0 - 0.6 * (frag - 0.4))
         if ar > 5.0:
             score *= 5.0 / ar
         if hand.extended_fingers == 0 and ar > 3.0:
@@ -171,6 +208,7 @@ class HandDetector:
                 hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H))
             if hand is None:
                 continue
+            hand.details.update(self._context(hand, lab, j, m01))
             score, why = self._score(hand, (W, H), faces_small)
             hand.score = score
             self.last_candidates.append((hand, score, why))
@@ -211,6 +249,7 @@ class HandDetector:
         if h < 8 or w < 8:
             return []
         p, small, s, faces = self.probability(bgr)
+        self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
         m = self._mask_from_prob(p)
         for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
             cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
@@ -247,6 +286,7 @@ class HandDetector:
                             interpolation=cv2.INTER_AREA)
         m01 = (m8 >= 128).astype(np.uint8)
         faces = []
+        self._gray = None
         if image_bgr is not None and self.use_faces:
             _, small, _ = self._prepare(image_bgr)
             if small.shape[:2] == m01.shape:

@@ -28,6 +28,9 @@ RING = 1.45          # palm disc removed before looking for fingers (in palm rad
 TIP_MIN = 2.05       # a finger's far end is at least this far from the palm centre
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
 FINGER_WIDTH = 0.55  # one finger's width in palm radii (touching fingers count by width)
+SINGLE_MAX = 1.7     # an arc narrower than this many finger widths is one finger
+ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
+SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
 
 
@@ -168,7 +171,9 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
         width = (ends - starts) * (2 * math.pi * rho / n)
         keep = (labs > 0) & (width >= 0.18 * r)
         cnt = np.zeros(k, int)
-        np.add.at(cnt, labs[keep], np.clip(np.floor(width[keep] / fw + 0.35), 1, 4).astype(int))
+        wk = width[keep]
+        per_arc = np.where(wk < SINGLE_MAX * fw, 1, np.clip(np.round(wk / fw), 2, 4)).astype(int)
+        np.add.at(cnt, labs[keep], per_arc)
         best = np.maximum(best, cnt)
     return best
 
@@ -178,39 +183,41 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
     one wide run is the wrist or forearm entering the picture; fingers cut by a border give several thin runs.
     None when the hand does not touch a border that way."""
     H, W = m.shape
-    band = max(2, int(round(0.2 * r)))
+    band = max(2, int(round(ENTRY_BAND * r)))
     best = None
 
-    def scan(lines: np.ndarray, horizontal: bool, first: int) -> None:
+    def scan(lines: np.ndarray, horizontal: bool, first: int, weight: float) -> None:
         nonlocal best
-        # lines: (n, L) array of rows (horizontal) or columns; longest run per line via diff
+        # lines: (n, L) array of rows (horizontal) or columns. Arms come into view from below far more often
+        # than from the sides or the top (a user facing the camera, a head-mounted camera): a side prior weighs
+        # the run lengths so that knuckles touching the top border do not pass for the wrist.
         for i in range(lines.shape[0]):
             for a_, b_ in _runs(lines[i]):
-                if best is None or b_ - a_ > best[0]:
+                if best is None or (b_ - a_) * weight > best[2]:
                     mid = 0.5 * (a_ + b_ - 1)
                     pt = (mid, float(first + i)) if horizontal else (float(first + i), mid)
-                    best = (b_ - a_, np.array(pt))
+                    best = (b_ - a_, np.array(pt), (b_ - a_) * weight)
 
-    offs = sorted({0, band // 2, band})
+    offs = sorted({0, band // 3, (2 * band) // 3, band})
     if oy <= band:
         rows = [d - oy for d in offs if 0 <= d - oy < H]
         for i in rows:
-            scan(m[i:i + 1], True, i)
+            scan(m[i:i + 1], True, i, SIDE_PRIOR["top"])
     if oy + H >= ih - band:
         rows = [ih - 1 - d - oy for d in offs if 0 <= ih - 1 - d - oy < H]
         for i in rows:
-            scan(m[i:i + 1], True, i)
+            scan(m[i:i + 1], True, i, SIDE_PRIOR["bottom"])
     if ox <= band:
         cols = [d - ox for d in offs if 0 <= d - ox < W]
         for i in cols:
-            scan(m[:, i:i + 1].T, False, i)
+            scan(m[:, i:i + 1].T, False, i, SIDE_PRIOR["side"])
     if ox + W >= iw - band:
         cols = [iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W]
         for i in cols:
-            scan(m[:, i:i + 1].T, False, i)
+            scan(m[:, i:i + 1].T, False, i, SIDE_PRIOR["side"])
     if best is None or best[0] < 0.7 * r:
         return None
-    return best
+    return best[:2]
 
 
 def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | None:
