@@ -337,6 +337,13 @@ def test_corner_order_matched_across_a_pair():
     assert np.allclose(_match_order(sq, turned, 4, 4), sq)
 
 
+def test_mixed_left_right_folder_as_one_camera_warns(tmp_path):
+    for n in ("left01.jpg", "left03.jpg", "left06.jpg", "right01.jpg"):
+        shutil.copy(STEREO / n, tmp_path / n)
+    proc = run_handar("calibrate", *CHESS, "--left", tmp_path, "--out", tmp_path / "m.yml", "--json")
+    assert _json(proc)["images_used"] == 4 and "ONE camera" in proc.stderr
+
+
 def test_help_explains_counts():
     proc = run_handar("calibrate", "--help")
     assert proc.returncode == 0 and "INNER corners" in proc.stdout and "--drop-outliers" in proc.stdout

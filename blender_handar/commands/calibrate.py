@@ -86,6 +86,11 @@ def run(args) -> int:
                      args.marker if args.board == "charuco" else None, args.dictionary, args.legacy)
     left, right = expand_images(args.left, args.right, split_pairs=False)
     stereo = right is not None
+    if not stereo:
+        names = [Path(f).name.lower() for f in left]
+        if any(n.startswith("left") for n in names) and any(n.startswith("right") for n in names):
+            print("handar calibrate: note: --left matches both left* and right* images; they are calibrated as ONE "
+                  "camera (give --right for a stereo pair)", file=sys.stderr)
 
     intrinsics = None
     if args.intrinsics:
