@@ -28,7 +28,10 @@ RING = 1.45          # palm disc removed before looking for fingers (in palm rad
 TIP_MIN = 2.05       # a finger's far end is at least this far from the palm centre
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
 FINGER_WIDTH = 0.55  # one finger's width in palm radii (touching fingers count by width)
-SINGLE_MAX = 1.7     # an arc narrower than this many finger widths is one finger
+THUMB_TIP_MIN = 1.8  # reach needed by a finger sticking out sideways (the thumb)
+THUMB_ANGLE = 50.0   # degrees from the hand axis beyond which a finger counts as "sideways"
+MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this
+SINGLE_MAX = 1.8     # an arc narrower than this many finger widths is one finger
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
@@ -144,10 +147,11 @@ _TRIG: dict = {}
 
 def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: float) -> np.ndarray:
     """Per label, the largest (over the circles of radius ``radii`` * r) number of fingers crossing the circle: one
-    per arc, more when an arc is several finger widths wide."""
+    per arc, more when an arc is several finger widths wide. The finger width is measured on this hand when some
+    finger stands alone on an outer circle (fingers near the camera look wide next to the palm), else ``fw``."""
     H, W = lab.shape
-    best = np.zeros(k, int)
-    for q in radii:
+    arcs = []  # (radius index, label, width)
+    for qi, q in enumerate(radii):
         rho = q * r
         n = max(48, int(2 * math.pi * rho))
         cs = _TRIG.get(n)
@@ -170,10 +174,17 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
         labs = seq[starts]
         width = (ends - starts) * (2 * math.pi * rho / n)
         keep = (labs > 0) & (width >= 0.18 * r)
+        arcs += [(qi, int(l_), float(w_)) for l_, w_ in zip(labs[keep], width[keep])]
+    best = np.zeros(k, int)
+    if not arcs:
+        return best
+    singles = [w_ for qi, _, w_ in arcs if qi >= 1 and w_ < 1.3 * fw]
+    fw_est = float(np.clip(np.median(singles), 0.35 * r, 0.8 * r)) if len(singles) >= 2 else fw
+    for qi in range(len(radii)):
         cnt = np.zeros(k, int)
-        wk = width[keep]
-        per_arc = np.where(wk < SINGLE_MAX * fw, 1, np.clip(np.round(wk / fw), 2, 4)).astype(int)
-        np.add.at(cnt, labs[keep], per_arc)
+        for q_, l_, w_ in arcs:
+            if q_ == qi:
+                cnt[l_] += 1 if w_ < SINGLE_MAX * fw_est else int(np.clip(round(w_ / fw_est), 2, 4))
         best = np.maximum(best, cnt)
     return best
 
@@ -332,7 +343,18 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
         dtip = np.zeros(k)
         np.maximum.at(dtip, labs, dist)
         good = np.zeros(k, bool)
-        good[1:] = (st4[1:, cv2.CC_STAT_AREA] >= MIN_COMPONENT * r * r) & (dtip[1:] >= TIP_MIN * r)
+        # far end of each component and its angle from the hand axis: a thumb sticks out sideways and reaches
+        # less far from the palm centre than the other fingers, so it gets a lower reach threshold
+        itip = np.zeros(k, np.intp)
+        order_ = np.lexsort((dist, labs))
+        last = np.r_[np.nonzero(np.diff(labs[order_]))[0], len(order_) - 1]
+        itip[labs[order_][last]] = order_[last]
+        tv = rel[itip]
+        ang_ = np.abs(np.arctan2(fdir[0] * tv[:, 1] - fdir[1] * tv[:, 0], tv @ fdir))
+        side = ang_ > math.radians(THUMB_ANGLE)
+        reach = np.where(side, THUMB_TIP_MIN, TIP_MIN) * r
+        reach[ang_ > math.radians(MAX_FINGER_ANGLE)] = np.inf  # towards the wrist: a corner of the cut, no finger
+        good[1:] = (st4[1:, cv2.CC_STAT_AREA] >= MIN_COMPONENT * r * r) & (dtip[1:] >= reach[1:])
         if good.any():
             nf = _arc_counts(lab4, k, c, r, [RING + 0.15, RING + 0.45, RING + 0.8], FINGER_WIDTH * r)
             for j in np.nonzero(good)[0]:
