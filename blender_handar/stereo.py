@@ -24,17 +24,26 @@ from .errors import HandARError
 class StereoSettings:
     z_min_m: float = 0.2            # depth gate: hands are within arm's reach ...
     z_max_m: float = 0.85           # ... and skin-coloured walls, doors and faces further away are rejected
-    max_row_error_px: float = 12.0  # association: |v_left - v_right| of the palm centres (rectified rows)
+    max_row_error_px: float = 12.0  # association without outlines: |v_left - v_right| of the palm centres
+    min_row_overlap: float = 0.6    # association: vertical overlap of the two rectified outlines
     tip_row_error_px: float = 6.0   # fingertip / valley matching along epipolar rows
     tip_depth_window_m: float = 0.12  # a fingertip's depth must be this close to the palm's
     dense_palm_px: float = 14.0     # dense palm disparity: working resolution, in pixels across the palm radius
-    dense_window: int = 5           # ZNCC window (pixels at dense_scale), odd
+    dense_window: int = 7           # ZNCC window (pixels at dense_scale), odd
     dense_search_px: float = 14.0   # +- disparity search around the palm centres' disparity (full-res px)
     dense_min_zncc: float = 0.85
-    dense_min_texture: float = 2.0  # grey-level standard deviation in a window below which a pixel is not used
+    dense_min_texture: float = 4.0  # grey-level standard deviation in a window below which a pixel is not used
     plane_ransac_px: float = 0.6    # inlier threshold of the RANSAC plane, in full-res disparity pixels
     palm_sample_fraction: float = 0.8  # dense samples inside this fraction of the palm radius
     min_plane_points: int = 12
+    plane_source: str = "both"      # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
+    outline_depth_m: float = 0.006  # outline (mid-plane) -> palm front surface, towards the camera
+    palm_faces_camera: bool = True
+    dense_outline_px: float = 16.0  # outline disparity: working resolution in pixels across the palm radius
+    outline_max_r: float = 0.0      # outline samples within this many palm radii of the palm centre (0: all)
+    outline_min_along: float | None = None # outline samples: fingers only, beyond this many radii (None: all)
+    outline_erode_px: int = 0       # matching mask: the outline minus this many working pixels (mixed pixels)
+    outline_band: int = 2           # outline samples within this many working pixels of the contour
 
 
 @dataclasses.dataclass
@@ -164,34 +173,84 @@ def _pts(hand, name) -> np.ndarray:
     return a.reshape(-1, 2) if a.size else np.zeros((0, 2))
 
 
+def _row_extents(cnt, y0: float, y1: float, nbins: int):
+    """Per row band between y0 and y1: (min x, max x) of the contour points in it (NaN where there are none)."""
+    out = np.full((nbins, 2), np.nan)
+    if len(cnt) == 0:
+        return out
+    b = np.floor((cnt[:, 1] - y0) / max(y1 - y0, 1e-9) * nbins).astype(int)
+    ok = (b >= 0) & (b < nbins)
+    for k in range(nbins):
+        sel = cnt[ok & (b == k), 0] if np.any(ok) else np.zeros(0)
+        if len(sel):
+            out[k] = sel.min(), sel.max()
+    return out
+
+
+def outline_disparity(cl, cr, nbins: int = 24):
+    """Robust disparity of a hand from its two rectified outlines: the median over row bands of the shifts of the
+    outline's left and right extremes (palm centres from a distance transform need not be the same physical point,
+    the outline's extremes on a row nearly are). Returns (disparity, vertical overlap 0..1) or (None, overlap)."""
+    if len(cl) < 3 or len(cr) < 3:
+        return None, 0.0
+    ya0, ya1 = cl[:, 1].min(), cl[:, 1].max()
+    yb0, yb1 = cr[:, 1].min(), cr[:, 1].max()
+    lo, hi = max(ya0, yb0), min(ya1, yb1)
+    union = max(ya1, yb1) - min(ya0, yb0)
+    overlap = max(0.0, hi - lo) / max(union, 1e-9)
+    if hi - lo < 4:
+        return None, overlap
+    el = _row_extents(cl, lo, hi, nbins)
+    er = _row_extents(cr, lo, hi, nbins)
+    d = (el - er).ravel()
+    d = d[np.isfinite(d)]
+    if len(d) < 3:
+        return None, overlap
+    return float(np.median(d)), overlap
+
+
 def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings):
-    """Pairs (i, j, palm_left_rect, palm_right_rect) of the same hand in both views: same epipolar row, similar
-    size and posture, a disparity within the depth gate. Best total cost over all assignments (at most a few
-    hands per view)."""
+    """Pairs (i, j, palm_left_rect, palm_right_rect, disparity) of the same hand in both views: the same rows
+    (vertical overlap of the rectified outlines, or the palm centres' rows without outlines), similar size and
+    posture, a disparity within the depth gate (hands within arm's reach; a skin-coloured wall or face further
+    away is not paired). Best total cost over all assignments (a few hands per view)."""
     if not left_hands or not right_hands:
         return []
     Lc = rig.rectify_points("left", [h.palm_center for h in left_hands])
     Rc = rig.rectify_points("right", [h.palm_center for h in right_hands])
+    Lo = [rig.rectify_points("left", _pts(h, "contour")) for h in left_hands]
+    Ro = [rig.rectify_points("right", _pts(h, "contour")) for h in right_hands]
     d_lo = rig.depth_to_disparity(settings.z_max_m)
     d_hi = rig.depth_to_disparity(settings.z_min_m)
     cost = np.full((len(left_hands), len(right_hands)), np.inf)
+    disp = np.full(cost.shape, np.nan)
     for i, hl in enumerate(left_hands):
         for j, hr in enumerate(right_hands):
-            dv = abs(Lc[i, 1] - Rc[j, 1])
-            d = Lc[i, 0] - Rc[j, 0]
             rl, rr = float(hl.palm_radius), float(hr.palm_radius)
-            tol = settings.max_row_error_px + 0.25 * max(rl, rr)
-            if dv > tol or not (d_lo * 0.9 <= d <= d_hi * 1.1):
-                continue
             size = abs(math.log(max(rl, 1e-3) / max(rr, 1e-3)))
             if size > 0.5:
                 continue
-            c = dv / tol + 2.0 * size
+            d, overlap = outline_disparity(Lo[i], Ro[j])
+            if d is not None:
+                if overlap < settings.min_row_overlap:
+                    continue
+                c = (1.0 - overlap) * 2.0
+            else:
+                dv = abs(Lc[i, 1] - Rc[j, 1])
+                tol = settings.max_row_error_px + 0.25 * max(rl, rr)
+                if dv > tol:
+                    continue
+                d = float(Lc[i, 0] - Rc[j, 0])
+                c = dv / tol
+            if not (d_lo * 0.9 <= d <= d_hi * 1.1):
+                continue
+            c += 2.0 * size
             if getattr(hl, "posture", None) != getattr(hr, "posture", None):
                 c += 0.5
             if getattr(hl, "extended_fingers", None) != getattr(hr, "extended_fingers", None):
                 c += 0.25
             cost[i, j] = c
+            disp[i, j] = d
     best, best_cost = [], np.inf
     # exhaustive search over partial matchings (n, m <= ~4): maximise the number of pairs, then minimise cost
     import itertools
@@ -205,7 +264,7 @@ def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings)
                     best_cost, best = c, list(zip(rows, cols))
         if best:
             break
-    return [(i, j, Lc[i], Rc[j]) for i, j in best]
+    return [(i, j, Lc[i], Rc[j], float(disp[i, j])) for i, j in best]
 
 
 def match_points(rig: StereoRig, left_pts_rect, right_pts_rect, d_ref: float, settings: StereoSettings,
@@ -246,67 +305,51 @@ def _gray(img):
     return img
 
 
-def _box_valid(a, win: int):
-    """Sum over win x win windows ('valid' positions) of an array (h, w, ...), via an integral image."""
-    c = np.zeros((a.shape[0] + 1, a.shape[1] + 1) + a.shape[2:], np.float64)
-    np.cumsum(a, axis=0, dtype=np.float64, out=c[1:, 1:])
-    np.cumsum(c[1:, 1:], axis=1, out=c[1:, 1:])
-    return c[win:, win:] - c[:-win, win:] - c[win:, :-win] + c[:-win, :-win]
-
-
-def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radius: float, d0: float,
-                         settings: StereoSettings):
-    """ZNCC plane sweep over the palm disc at reduced resolution, around the disparity ``d0``.
-
-    The working scale puts about ``dense_palm_px`` dense pixels across the palm radius (never above full
-    resolution), so the cost does not grow with the hand's size in the image. Returns (k, 3) samples (u, v, d)
-    in full-resolution rectified left pixels with sub-pixel d, or an empty array. Only the palm's region of each
-    view is resampled."""
-    win = settings.dense_window | 1
+def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: float, s: float, win: int,
+               left_polygon=None, erode_px: int = 1):
+    """ZNCC plane sweep between the rectified left region ``box`` = (x0, y0, x1, y1) (full-res rectified pixels)
+    and the right view, for disparities d_lo..d_hi, at scale ``s`` (both views resized alike) with a ``win``
+    square window. Only these regions are resampled. Returns a dict of grids over the valid window centres:
+    ``x, y`` (full-res rectified left pixel), ``d`` (sub-pixel disparity), ``peak`` (ZNCC at the best
+    disparity), ``inner`` (best not at the ends of the search), ``texture`` (grey-level std in the window) and
+    ``s``; or None when the region is too small. With ``left_polygon`` (the hand's rectified left contour, full-res
+    pixels) the correlation is computed over the polygon's pixels only (segmentation-aware matching: a window on
+    the hand's edge ignores the background behind it, which has another disparity); ``inside`` is then returned
+    too."""
+    win = int(win) | 1
     half = win // 2
-    r_use = settings.palm_sample_fraction * radius
-    s = float(np.clip(settings.dense_palm_px / max(r_use, 1e-3), 0.1, 1.0))
-    rs = settings.dense_search_px
+    x0, y0, x1, y1 = box
     pad = int(math.ceil((half + 1) / s)) + 1
-    x0 = int(math.floor(center_rect[0] - r_use)) - pad
-    x1 = int(math.ceil(center_rect[0] + r_use)) + pad + 1
-    y0 = int(math.floor(center_rect[1] - r_use)) - pad
-    y1 = int(math.ceil(center_rect[1] + r_use)) + pad + 1
-    d_lo, d_hi = d0 - rs, d0 + rs
-    L, (lx0, ly0) = rig.rectified_roi("left", left_img, x0, y0, x1, y1)
+    L, (lx0, ly0) = rig.rectified_roi("left", left_img, x0 - pad, y0 - pad, x1 + pad, y1 + pad)
     if L is None or min(L.shape[:2]) * s < win + 2:
-        return np.zeros((0, 3))
+        return None
     ly1 = ly0 + L.shape[0]
     rx0 = int(math.floor(lx0 - d_hi)) - pad
     rx1 = int(math.ceil(lx0 + L.shape[1] - d_lo)) + pad
     R, (rxa, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
     if R is None or R.shape[0] != L.shape[0]:
-        return np.zeros((0, 3))
+        return None
     Lg = _gray(L)
     Rg = _gray(R)
     if s < 1.0:
         hh = max(win + 2, int(round(L.shape[0] * s)))
-        sy = hh / L.shape[0]
-        s = sy  # one scale for both axes and both views (columns resized with the same factor)
+        s = hh / L.shape[0]  # one scale for both axes and both views
         Lg = cv2.resize(Lg, (max(1, int(round(L.shape[1] * s))), hh), interpolation=cv2.INTER_AREA)
         Rg = cv2.resize(Rg, (max(1, int(round(R.shape[1] * s))), hh), interpolation=cv2.INTER_AREA)
+    else:
+        s = 1.0
     sx_l = Lg.shape[1] / L.shape[1]
     sx_r = Rg.shape[1] / R.shape[1]
     Lg = Lg.astype(np.float32)
     Rg = Rg.astype(np.float32)
     hL, wL = Lg.shape
     wR = Rg.shape[1]
-    # dense column c of a view covers full-res x = x0 + (c + 0.5)/sx - 0.5
-    # for a left column c and a disparity d the right column is c_r = ((xl - d - rxa) + 0.5) * sx_r - 0.5
-    # shifts m = 0..nk-1 are right columns j = c + smin + m (integer shifts of the dense grid)
-    # d(c, j) = xl(c) - xr(j)
-    cs = np.arange(wL)
-    xl = lx0 + (cs + 0.5) / sx_l - 0.5
+    # dense column c of a view covers full-res x = x0 + (c + 0.5)/sx - 0.5; shifts m = 0..nk-1 pair left column
+    # c with right column c + smin + m
 
     def col_r(c_left, d):
         return (lx0 + (c_left + 0.5) / sx_l - 0.5 - d - rxa + 0.5) * sx_r - 0.5
 
-    # integer column offset j - c for the disparity range (at the ROI centre column; sx_l ~ sx_r)
     cmid = wL / 2.0
     smin = int(math.floor(col_r(cmid, d_hi) - cmid))
     smax = int(math.ceil(col_r(cmid, d_lo) - cmid))
@@ -314,52 +357,125 @@ def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radiu
     c0 = max(0, -smin)
     c1 = min(wL, wR - nk + 1 - smin)
     if c1 - c0 < win + 1 or nk < 3 or nk > 500:
-        return np.zeros((0, 3))
+        return None
     N = float(win * win)
     ksz = (win, win)
 
-    def box(a):  # window sums at the 'valid' centres
+    def box_sum(a):  # window sums at the 'valid' centres
         return cv2.boxFilter(a, -1, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)[half:-half, half:-half]
 
     Lc = np.ascontiguousarray(Lg[:, c0:c1])
-    SL = box(Lc)
-    SLL = box(Lc * Lc)
-    SRfull = cv2.boxFilter(Rg, -1, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    SRRfull = cv2.boxFilter(Rg * Rg, -1, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)
     win_view = np.lib.stride_tricks.sliding_window_view
-    SR = win_view(SRfull, nk, axis=1)[half:-half, c0 + smin + half:c1 + smin - half, :]
-    SRR = win_view(SRRfull, nk, axis=1)[half:-half, c0 + smin + half:c1 + smin - half, :]
     V = win_view(Rg, nk, axis=1)[:, c0 + smin:c1 + smin, :]
-    SLR = box(np.ascontiguousarray(Lc[..., None] * V))
-    if SLR.ndim == 2:
-        SLR = SLR[..., None]
+    inside = None
+    if left_polygon is None:
+        N = float(win * win)
+        SL = box_sum(Lc)
+        SLL = box_sum(Lc * Lc)
+        SRfull = cv2.boxFilter(Rg, -1, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        SRRfull = cv2.boxFilter(Rg * Rg, -1, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        SR = win_view(SRfull, nk, axis=1)[half:-half, c0 + smin + half:c1 + smin - half, :]
+        SRR = win_view(SRRfull, nk, axis=1)[half:-half, c0 + smin + half:c1 + smin - half, :]
+        SLR = box_sum(np.ascontiguousarray(Lc[..., None] * V))
+        if SLR.ndim == 2:
+            SLR = SLR[..., None]
+        Nw = N
+    else:
+        poly = np.asarray(left_polygon, np.float64).reshape(-1, 2)
+        cols = (poly[:, 0] - lx0 + 0.5) * sx_l - 0.5 - c0
+        rws = (poly[:, 1] - ly0 + 0.5) * s - 0.5
+        m = np.zeros(Lc.shape, np.uint8)
+        cv2.fillPoly(m, [np.round(np.column_stack([cols, rws]) * 16).astype(np.int32)], 1, cv2.LINE_8, 4)
+        if erode_px > 0:  # leave out the mixed hand/background pixels on the outline itself
+            m = cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1, 2 * erode_px + 1)))
+        w = m.astype(np.float32)
+        inside = m[half:-half, half:-half] > 0
+        Lw = Lc * w
+        Nw = box_sum(w)[..., None]
+        SL = box_sum(Lw)
+        SLL = box_sum(Lw * Lc)
+        WV = np.ascontiguousarray(w[..., None] * V)
+        SR = box_sum(WV)
+        SRR = box_sum(np.ascontiguousarray(WV * V))
+        SLR = box_sum(np.ascontiguousarray(Lw[..., None] * V))
+        if SLR.ndim == 2:
+            SR, SRR, SLR = SR[..., None], SRR[..., None], SLR[..., None]
+        Nw = np.maximum(Nw, 1.0)
+        N = Nw[..., 0]
     varL = np.maximum(SLL - SL * SL / N, 0.0)
-    varR = np.maximum(SRR - SR * SR / N, 0.0)
-    z = (SLR - SL[..., None] * SR / N) / np.sqrt(varL[..., None] * varR + 1e-3)
-    best = np.argmax(z, axis=2)
-    hv, wv = best.shape
-    ii, jj = np.mgrid[0:hv, 0:wv]
-    peak = z[ii, jj, best]
+    varR = np.maximum(SRR - SR * SR / Nw, 0.0)
+    z = (SLR - SL[..., None] * SR / Nw) / np.sqrt(varL[..., None] * varR + 1e-3)
+    best = np.argmax(z, axis=2)[..., None]
+    peak = np.take_along_axis(z, best, 2)[..., 0]
+    zm = np.take_along_axis(z, np.clip(best - 1, 0, nk - 1), 2)[..., 0]
+    zp = np.take_along_axis(z, np.clip(best + 1, 0, nk - 1), 2)[..., 0]
+    best = best[..., 0]
     inner = (best > 0) & (best < nk - 1)
-    bm = np.clip(best - 1, 0, nk - 1)
-    bp = np.clip(best + 1, 0, nk - 1)
-    zm, zp = z[ii, jj, bm], z[ii, jj, bp]
     den = zm - 2 * peak + zp
-    delta = np.where(inner & (den < -1e-9), 0.5 * (zm - zp) / np.where(den < -1e-9, den, -1.0), 0.0)
+    ok = inner & (den < -1e-9)
+    delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
     m_sub = best + np.clip(delta, -0.5, 0.5)
-    # window centres: dense row ii + half, column c0 + jj + half (left); right column = that + smin + m_sub
-    cl = c0 + jj + half
-    cr = cl + smin + m_sub
+    hv, wv = best.shape
+    cl = (c0 + half + np.arange(wv))[None, :].astype(np.float64)
+    rows = (half + np.arange(hv))[:, None].astype(np.float64)
     xl = lx0 + (cl + 0.5) / sx_l - 0.5
-    xr = rxa + (cr + 0.5) / sx_r - 0.5
-    yl = ly0 + (ii + half + 0.5) / s - 0.5
-    d_full = xl - xr
-    inside = (xl - center_rect[0]) ** 2 + (yl - center_rect[1]) ** 2 <= r_use ** 2
-    texture = np.sqrt(varL / N)
-    good = inside & inner & (peak >= settings.dense_min_zncc) & (texture >= settings.dense_min_texture)
-    if not np.any(good):
+    xr = rxa + (cl + smin + m_sub + 0.5) / sx_r - 0.5
+    yl = ly0 + (rows + 0.5) / s - 0.5
+    return {"x": np.broadcast_to(xl, best.shape), "y": np.broadcast_to(yl, best.shape), "d": xl - xr,
+            "peak": peak, "inner": inner, "texture": np.sqrt(varL / N), "s": s, "inside": inside,
+            "support": N / float(win * win)}
+
+
+def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radius: float, d0: float,
+                         settings: StereoSettings):
+    """Dense disparity samples (k, 3) = (u, v, d) in full-res rectified left pixels over the palm disc, around the
+    disparity ``d0``; the working scale puts ``dense_palm_px`` dense pixels across the palm radius."""
+    r_use = settings.palm_sample_fraction * radius
+    s = float(np.clip(settings.dense_palm_px / max(r_use, 1e-3), 0.1, 1.0))
+    cx, cy = center_rect
+    box = (int(math.floor(cx - r_use)), int(math.floor(cy - r_use)), int(math.ceil(cx + r_use)) + 1,
+           int(math.ceil(cy + r_use)) + 1)
+    g = zncc_sweep(rig, left_img, right_img, box, d0 - settings.dense_search_px, d0 + settings.dense_search_px,
+                   s, settings.dense_window)
+    if g is None:
         return np.zeros((0, 3))
-    return np.column_stack([xl[good], yl[good], d_full[good]])
+    inside = (g["x"] - cx) ** 2 + (g["y"] - cy) ** 2 <= r_use ** 2
+    good = inside & g["inner"] & (g["peak"] >= settings.dense_min_zncc) & (g["texture"] >= settings.dense_min_texture)
+    return np.column_stack([g["x"][good], g["y"][good], g["d"][good]])
+
+
+def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, radius: float, d0: float,
+                            settings: StereoSettings, center=None, direction=None, exclude=()):
+    """Dense disparity samples (k, 3) along the hand's outline (a band around the rectified left contour): the
+    silhouette edge against the background is the strongest texture a bare hand has, and for a flat open hand
+    the outline (palm sides and fingers) lies in one plane, the hand's mid-plane."""
+    cnt = np.asarray(contour_rect, np.float64).reshape(-1, 2)
+    if len(cnt) < 8:
+        return np.zeros((0, 3))
+    s = float(np.clip(settings.dense_outline_px / max(radius, 1e-3), 0.05, 1.0))
+    x0, y0 = np.floor(cnt.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(cnt.max(axis=0)).astype(int) + 1
+    g = zncc_sweep(rig, left_img, right_img, (x0, y0, x1, y1), d0 - settings.dense_search_px,
+                   d0 + settings.dense_search_px, s, settings.dense_window, left_polygon=cnt,
+                   erode_px=settings.outline_erode_px)
+    if g is None:
+        return np.zeros((0, 3))
+    gx, gy = g["x"], g["y"]
+    inside = g["inside"].astype(np.uint8)
+    band = max(1, int(settings.outline_band))
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
+    ring = inside & (1 - cv2.erode(inside, k, borderValue=0))
+    good = (ring > 0) & g["inner"] & (g["peak"] >= settings.dense_min_zncc) & \
+        (g["texture"] >= settings.dense_min_texture) & (g["support"] >= 0.3)
+    if center is not None and settings.outline_max_r:
+        good &= (gx - center[0]) ** 2 + (gy - center[1]) ** 2 <= (settings.outline_max_r * radius) ** 2
+    if center is not None and direction is not None and settings.outline_min_along is not None:
+        # only the fingers' part of the outline (beyond the knuckles along the wrist->fingers direction)
+        along = (gx - center[0]) * direction[0] + (gy - center[1]) * direction[1]
+        good &= along >= settings.outline_min_along * radius
+    for (ex, ey, er) in exclude:  # e.g. the thumb: out of the palm plane
+        good &= (gx - ex) ** 2 + (gy - ey) ** 2 > er ** 2
+    return np.column_stack([gx[good], gy[good], g["d"][good]])
 
 
 def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None):
@@ -411,14 +527,36 @@ def plane_from_disparity(rig: StereoRig, coef):
     return n * k, n  # the point n*k lies on the plane (n.X = k)
 
 
+def _hand_axis(rig: StereoRig, hand, pl, radius):
+    """(unit wrist->fingers direction in the rectified left image, discs to leave out: the thumb)."""
+    d = np.asarray(getattr(hand, "direction", (0.0, -1.0)), np.float64).reshape(2)
+    tip = np.asarray(hand.palm_center, np.float64) + 10.0 * d
+    pts = rig.rectify_points("left", np.array([hand.palm_center, tip]))
+    v = pts[1] - pts[0]
+    n = np.linalg.norm(v)
+    direction = v / n if n > 1e-9 else np.array([0.0, -1.0])
+    exclude = []
+    ti = getattr(hand, "thumb_index", None)
+    tips = _pts(hand, "fingertips")
+    if ti is not None and 0 <= ti < len(tips):
+        t = rig.rectify_points("left", tips[ti:ti + 1])[0]
+        # the thumb from its tip half way to the palm centre
+        for f in (0.0, 0.25, 0.5):
+            c = t + f * (np.asarray(pl) - t)
+            exclude.append((c[0], c[1], 0.6 * radius))
+    return direction, exclude
+
+
 # --- the whole per-hand step ---------------------------------------------------------------------------------
 
 def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: StereoSettings,
-                dense: bool = True) -> StereoHand | None:
-    """Triangulate one associated hand. Returns None when it fails the depth gate."""
+                dense: bool = True, d0: float | None = None) -> StereoHand | None:
+    """Triangulate one associated hand (``d0``: its disparity from :func:`associate`, else the palm centres').
+    Returns None when it fails the depth gate."""
     from .pose import ray_plane
 
-    d0 = float(pl[0] - pr[0])
+    if d0 is None or not np.isfinite(d0):
+        d0 = float(pl[0] - pr[0])
     z0 = rig.f * rig.B / max(d0 - rig.disparity_offset(), 1e-6)
     if not settings.z_min_m <= z0 <= settings.z_max_m:
         return None
@@ -430,13 +568,31 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     plane = None
     inliers = 0
     if dense and left_img is not None and right_img is not None:
-        samples = dense_palm_disparity(rig, left_img, right_img, pl, scale_r, d0, settings)
+        n_outline = 0
+        if settings.plane_source in ("outline", "both"):
+            cnt = rig.rectify_points("left", _pts(hl, "contour"))
+            direction, exclude = _hand_axis(rig, hl, pl, scale_r)
+            samples = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, center=pl,
+                                              direction=direction, exclude=exclude)
+            n_outline = len(samples)
+        if settings.plane_source in ("palm", "both"):
+            samples = np.vstack([samples, dense_palm_disparity(rig, left_img, right_img, pl, scale_r, d0, settings)])
+        outline_share = 0.0
         if len(samples) >= settings.min_plane_points:
             fit = fit_disparity_plane(samples, settings.plane_ransac_px)
             if fit is not None and fit[1].sum() >= settings.min_plane_points:
                 plane = plane_from_disparity(rig, fit[0])
                 inliers = int(fit[1].sum())
+                outline_share = float(fit[1][:n_outline].sum()) / max(inliers, 1)
                 samples = samples[fit[1]]
+        if plane is not None and settings.outline_depth_m and outline_share > 0:
+            # the outline runs along the hand's mid-plane; the palm centre lies on its front surface, nearer
+            # the camera by about half the hand's thickness (when the palm faces the camera); palm-disc samples
+            # are on the front already: move by the outline's share of the inliers
+            point, nrm = plane
+            towards = nrm if np.dot(nrm, point) < 0 else -nrm
+            sign = 1.0 if settings.palm_faces_camera else -1.0
+            plane = (point + sign * outline_share * settings.outline_depth_m * towards, nrm)
     ray = rig.ray(pl)
     center = None
     normal = None
@@ -453,7 +609,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if center is not None:
         d_ref = rig.depth_to_disparity(center[2])
     else:
-        center = rig.triangulate(pl, d0)[0]
+        # no palm plane: the palm centres' own disparity (the outline's d0 is the hand's sides, not its centre)
+        center = rig.triangulate(pl, float(pl[0] - pr[0]))[0]
     dt = match_points(rig, tips_l, tips_r, d_ref, settings)
     dvv = match_points(rig, vall_l, vall_r, d_ref, settings)
     tips3 = [None if not np.isfinite(d) else rig.triangulate(p, d)[0] for p, d in zip(tips_l, dt)]

@@ -187,9 +187,9 @@ class Tracker:
             stereo = []
             pairs = associate(self.rig, hl, hr, self.settings.stereo)
             t_rect = 0.0
-            for i, j, pl, pr in pairs:
+            for i, j, pl, pr, d0 in pairs:
                 sh = stereo_hand(self.rig, hl[i], hr[j], pl, pr, left, right, self.settings.stereo,
-                                 dense=self.settings.dense)
+                                 dense=self.settings.dense, d0=d0)
                 if sh is not None:
                     stereo.append(sh)
             t2 = time.perf_counter()

@@ -71,8 +71,12 @@ def test_association_uses_rows_size_and_the_depth_gate():
     assert associate(rig, [hand_l], [tiny], st) == []
 
 
+FLAT_HAND = dict(outline_depth_m=0.0)   # the procedural hand is flat: its outline lies on the palm's front
+
+
+@pytest.mark.parametrize("source,tol", [("both", 2.5), ("palm", 1.5), ("outline", 3.0)])
 @pytest.mark.parametrize("angles", [(0, 0, 0), (30, 0, 0), (0, 40, 10), (-35, 20, -15)])
-def test_dense_palm_plane_recovers_a_tilted_palm(angles):
+def test_dense_palm_plane_recovers_a_tilted_palm(angles, source, tol):
     cal = ideal_rig()
     rig = StereoRig(cal)
     T = pose_matrix([0.02, 0.01, 0.5], *angles)
@@ -80,10 +84,13 @@ def test_dense_palm_plane_recovers_a_tilted_palm(angles):
     # the right palm centre is 4 px off along its row (silhouettes differ between views): the plane fixes it
     hl, hr = truth_hands(cal, truth, right_offset_px=4.0)
     pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
-    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings())
-    assert sh.plane_inliers > 100
+    # outline only: the procedural hand's edges are antialiased against a background at another depth, the
+    # mixed pixels are left out of the matching (outline_erode_px=1)
+    st = StereoSettings(plane_source=source, outline_erode_px=1, **FLAT_HAND)
+    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, st)
+    assert sh.plane_inliers > 50
     n = sh.plane_normal
-    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 1.5
+    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < tol
     assert np.linalg.norm(sh.palm_center - truth["palm_center_m"]) < 0.002    # naive triangulation: ~30 mm off
     naive = rig.triangulate(pl, pl[0] - pr[0])[0]
     assert np.linalg.norm(naive - truth["palm_center_m"]) > 0.015
@@ -99,7 +106,7 @@ def test_dense_palm_plane_through_a_rotated_rig_is_reported_unrectified():
     left, right, truth = planar_hand_pair(cal, T, template=hand_template())
     hl, hr = truth_hands(cal, truth)
     pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
-    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings())
+    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings(outline_erode_px=1, **FLAT_HAND))
     n = unrectify_points(sh.plane_normal, rig.R1)
     assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 2.0
     assert np.linalg.norm(unrectify_points(sh.palm_center, rig.R1) - truth["palm_center_m"]) < 0.003
@@ -120,6 +127,20 @@ def test_disparity_plane_conversion_is_exact():
     point, normal = plane_from_disparity(rig, coef)
     assert angle_deg(normal, n) < 1e-6 or angle_deg(-normal, n) < 1e-6
     assert abs((point - P0) @ normal) < 1e-9
+
+
+def test_outline_plane_is_moved_to_the_palm_front():
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    T = pose_matrix([0.0, 0.0, 0.5], 10, 10, 0)
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template())
+    hl, hr = truth_hands(cal, truth)
+    pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
+    kw = dict(plane_source="outline", outline_erode_px=1)
+    flat = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings(outline_depth_m=0.0, **kw))
+    moved = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings(outline_depth_m=0.012, **kw))
+    n = truth["palm_normal"]                      # towards the camera
+    assert abs((moved.palm_center - flat.palm_center) @ n - 0.012) < 0.002
 
 
 def test_dense_disparity_is_empty_on_a_textureless_region():

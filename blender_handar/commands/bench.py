@@ -83,7 +83,10 @@ def hand_template(px_per_m: float = 2000.0, seed: int = 0, skin=SKIN_BGR):
     tex *= shade[..., None]
     tex = np.clip(tex, 0, 255).astype(np.uint8)
     A = np.array([[1 / px_per_m, 0, x_min], [0, -1 / px_per_m, y_max], [0, 0, 1]])
-    points = {"palm_center": np.zeros(2), "palm_radius": 0.042, "fingertips": np.array(tips),
+    cs, _ = cv2.findContours((alpha > 127).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    c = max(cs, key=cv2.contourArea).reshape(-1, 2).astype(np.float64)
+    outline = (np.column_stack([c, np.ones(len(c))]) @ A.T)[:, :2]
+    points = {"outline": outline, "palm_center": np.zeros(2), "palm_radius": 0.042, "fingertips": np.array(tips),
               "middle_base": np.array([0.010, 0.042])}
     return tex, alpha, A, points
 
@@ -155,7 +158,7 @@ def planar_hand_pair(calib, camera_from_palm, seed=0, template=None, bg=None):
 
     truth = {"camera_from_palm": T_l, "palm_center_m": T_l[:3, 3].copy(), "palm_normal": T_l[:3, 2].copy(),
              "fingertips_m": to_cam(pts["fingertips"]), "middle_base_m": to_cam(pts["middle_base"])[0],
-             "palm_radius_m": pts["palm_radius"], "camera_from_palm_right": T_r}
+             "palm_radius_m": pts["palm_radius"], "camera_from_palm_right": T_r, "outline_palm": pts["outline"]}
     return left, right, truth
 
 
@@ -269,6 +272,8 @@ def truth_hands(calib, truth, posture="open", right_offset_px=0.0):
         if side == "right":
             pc = pc + np.array([right_offset_px, 0.0])
         tips = proj(to_cam(tips_palm))
+        outline_palm = np.column_stack([truth["outline_palm"], np.zeros(len(truth["outline_palm"]))])
+        contour = proj(to_cam(outline_palm))
         z = to_cam(pc_palm[None])[0, 2]
         r = truth["palm_radius_m"] * float(K[0, 0]) / z
         d2 = proj(to_cam(np.array([[0.0, 0.05, 0.0]])))[0] - proj(to_cam(pc_palm[None]))[0]
@@ -276,5 +281,5 @@ def truth_hands(calib, truth, posture="open", right_offset_px=0.0):
             palm_center=(float(pc[0]), float(pc[1])), palm_radius=float(r), fingertips=[tuple(p) for p in tips],
             thumb_index=0, valleys=[], posture=posture, extended_fingers=5 if posture == "open" else 1,
             confidence=0.9, handedness="right", direction=tuple(d2 / np.linalg.norm(d2)),
-            bbox=(0, 0, 1, 1), area=1.0))
+            bbox=(0, 0, 1, 1), area=1.0, contour=contour.astype(np.int32)))
     return out[0], out[1]

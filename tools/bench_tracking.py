@@ -1,0 +1,283 @@
+#!/usr/bin/env python
+"""Tracking accuracy against synthetic ground truth (issue 5 targets), printed as tables.
+
+    .venv/bin/python tools/bench_tracking.py SESSION [SESSION ...] [--json] [--markdown]
+    .venv/bin/python tools/bench_tracking.py /tmp/handar/data/*        # every session there
+
+For every session (folders written by ``handar synth``, with ground_truth.jsonl) the tracker runs twice:
+``independent`` (every pair on its own: raw per-frame accuracy) and ``tracking`` (identities, hysteresis, One Euro
+smoothing). Errors are measured on the ANCHOR hand against the ground-truth anchor:
+
+- palm centre (mm), palm normal (deg), full rotation of camera_from_palm (deg), fingertips (mm; each predicted tip
+  to the nearest ground-truth tip of the same hand, median over tips)
+- pose rate: frames with a pose among the frames where the ground-truth anchor is open and fully visible (palm
+  centre and all five fingertips visible in both views)
+- jitter (static sessions): RMS deviation of the reported position (mm) and rotation (deg) from their mean
+- lag (moving sessions): the delay (ms) that best aligns the smoothed trajectory with the ground truth
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from blender_handar.pose import angle_deg, matrix_from_quat, quat_from_matrix, rotation_angle_deg  # noqa: E402
+
+
+def gt_anchor(row):
+    for h in row.get("hands", []):
+        if h.get("role") == "anchor":
+            return h
+    return None
+
+
+def fully_visible(h) -> bool:
+    if not h or not h.get("visible", True) or h.get("posture") != "open":
+        return False
+    if h.get("transition"):
+        return False
+    pv = h.get("palm_center_visible", {})
+    fv = h.get("fingertips_visible", {})
+    return bool(pv.get("left", True) and pv.get("right", True) and all(fv.get("left", [True])) and
+                all(fv.get("right", [True])))
+
+
+class GTMaskDetector:
+    """Perception's features and postures on the session's ground-truth hand masks (labels 1 and 2): measures
+    stereo + pose + tracking without segmentation errors."""
+
+    def __init__(self, ses, side):
+        from blender_handar.perception import HandDetector
+
+        self.ses, self.side = ses, side
+        self.det = HandDetector(use_faces=False)
+        self.frame = 0
+        layout = ses.header.get("masks", {})
+        self.pattern = layout.get(side)
+
+    def detect(self, image):
+        import cv2
+
+        if not self.pattern:
+            return []
+        m = cv2.imread(str(self.ses.folder / self.pattern.format(self.frame)), cv2.IMREAD_UNCHANGED)
+        if m is None:
+            return []
+        hands = []
+        for label in (1, 2):
+            sel = (m == label)
+            if sel.sum() > 50:
+                hands += self.det.hands_from_mask(sel.astype(np.uint8) * 255)
+        return sorted(hands, key=lambda h: -h.area)
+
+    def reset(self):
+        pass
+
+
+def run_session(folder, independent: bool, settings=None, limit=None, gt_masks=False):
+    import cv2
+
+    from blender_handar.session import Session
+    from blender_handar.tracker import Tracker, TrackerSettings
+
+    cv2.setNumThreads(1)
+    ses = Session(folder)
+    gt = ses.ground_truth() or []
+    cal = ses.calibration()
+    dets = (GTMaskDetector(ses, "left"), GTMaskDetector(ses, "right")) if gt_masks else None
+    tr = Tracker(cal, settings or TrackerSettings(), independent=independent, detector=dets)
+    times = ses.times()
+    n = ses.frame_count if limit is None else min(limit, ses.frame_count)
+    rows = []
+    t_proc = 0.0
+    for i in range(n):
+        left, right = ses.read_pair(i)
+        if dets:
+            dets[0].frame = dets[1].frame = i
+        t0 = time.perf_counter()
+        res = tr.process(left, right, times[i], frame=i)
+        t_proc += time.perf_counter() - t0
+        rows.append(res)
+    return ses, gt[:n], rows, t_proc / max(n, 1)
+
+
+def _fingertip_errors(pred, truth):
+    if not pred or not truth:
+        return []
+    P, G = np.asarray(pred, float), np.asarray(truth, float)
+    d = np.linalg.norm(P[:, None] - G[None], axis=2)
+    return list(d.min(axis=1))
+
+
+def evaluate(gt, rows, use_filtered: bool):
+    ec, en, er, ef = [], [], [], []
+    eligible = with_pose = 0
+    false_pose = 0
+    for g_row, res in zip(gt, rows):
+        g = gt_anchor(g_row)
+        a = res.anchor
+        pose = None
+        if a is not None and a.state == "tracking":
+            pose = a.camera_from_palm if use_filtered else a.raw_camera_from_palm
+        if fully_visible(g):
+            eligible += 1
+            with_pose += pose is not None
+        if g is None or not g.get("visible", True):
+            false_pose += pose is not None
+            continue
+        if pose is None:
+            continue
+        T = np.asarray(pose, float)
+        Tg = np.asarray(g["camera_from_palm"], float)
+        ec.append(1000 * np.linalg.norm(T[:3, 3] - Tg[:3, 3]))
+        en.append(angle_deg(T[:3, 2], Tg[:3, 2]))
+        er.append(rotation_angle_deg(T, Tg))
+        if a.fingertips_m:
+            ef.extend(1000 * np.array(_fingertip_errors(a.fingertips_m, g["fingertips_m"])))
+    return {"frames": len(rows), "eligible": eligible, "pose_rate": with_pose / eligible if eligible else None,
+            "measured": len(ec), "false_pose": false_pose,
+            "center_mm": _stats(ec), "normal_deg": _stats(en), "rotation_deg": _stats(er), "fingertip_mm": _stats(ef)}
+
+
+def _stats(v):
+    if not v:
+        return None
+    a = np.asarray(v, float)
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "mean": float(a.mean()), "n": len(a)}
+
+
+def jitter(rows, use_filtered=True):
+    P, Q = [], []
+    for res in rows:
+        a = res.anchor
+        if a is None or a.state != "tracking":
+            continue
+        pose = a.camera_from_palm if use_filtered else a.raw_camera_from_palm
+        if pose is None:
+            continue
+        T = np.asarray(pose, float)
+        P.append(T[:3, 3])
+        q = quat_from_matrix(T[:3, :3])
+        if Q and np.dot(q, Q[0]) < 0:
+            q = -q
+        Q.append(q)
+    if len(P) < 5:
+        return None
+    P = np.array(P[len(P) // 5:])  # skip the filter's start-up
+    Q = np.array(Q[len(Q) // 5:])
+    pos_rms = 1000 * np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))
+    qm = Q.mean(0)
+    Rm = matrix_from_quat(qm / np.linalg.norm(qm))
+    rot = [rotation_angle_deg(Rm, matrix_from_quat(q)) for q in Q]
+    return {"position_mm_rms": float(pos_rms), "rotation_deg_rms": float(np.sqrt(np.mean(np.square(rot)))),
+            "frames": len(P)}
+
+
+def lag_ms(gt, rows, fps):
+    """Delay (ms) that best aligns the smoothed anchor position with the ground truth, and the raw one's."""
+    out = {}
+    for key in ("filtered", "raw"):
+        pts, gts = {}, {}
+        for i, (g_row, res) in enumerate(zip(gt, rows)):
+            g = gt_anchor(g_row)
+            a = res.anchor
+            if g is None or a is None or a.state != "tracking":
+                continue
+            pose = a.camera_from_palm if key == "filtered" else a.raw_camera_from_palm
+            if pose is None:
+                continue
+            pts[i] = np.asarray(pose, float)[:3, 3]
+            gts[i] = np.asarray(g["camera_from_palm"], float)[:3, 3]
+        if len(pts) < 10:
+            return None
+        best = None
+        for k in range(0, 10):
+            e = [np.linalg.norm(pts[i] - gts[i - k]) for i in pts if i - k in gts]
+            if len(e) < 5:
+                continue
+            m = float(np.mean(e))
+            if best is None or m < best[1]:
+                best = (k, m)
+        out[key] = None if best is None else 1000.0 * best[0] / fps
+    speed = []
+    idx = sorted(i for i in range(len(gt)) if gt_anchor(gt[i]) is not None)
+    for a, b in zip(idx, idx[1:]):
+        if b == a + 1:
+            pa = np.asarray(gt_anchor(gt[a])["palm_center_m"])
+            pb = np.asarray(gt_anchor(gt[b])["palm_center_m"])
+            speed.append(np.linalg.norm(pb - pa) * fps)
+    out["mean_speed_m_s"] = float(np.mean(speed)) if speed else None
+    return out
+
+
+def fmt(s, key="median"):
+    return "-" if s is None else f"{s[key]:.1f}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sessions", nargs="+")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--limit", type=int, help="at most this many frames per session")
+    ap.add_argument("--gt-masks", action="store_true", help="segment with the ground-truth masks (isolates "
+                    "stereo, pose and tracking from segmentation errors)")
+    args = ap.parse_args(argv)
+    report = []
+    for folder in args.sessions:
+        if not (Path(folder) / "ground_truth.jsonl").is_file():
+            print(f"skip {folder}: no ground_truth.jsonl", file=sys.stderr)
+            continue
+        entry = {"session": str(folder)}
+        for mode in ("independent", "tracking"):
+            ses, gt, rows, ms = run_session(folder, mode == "independent", limit=args.limit,
+                                             gt_masks=args.gt_masks)
+            ev = evaluate(gt, rows, use_filtered=(mode == "tracking"))
+            ev["ms_per_pair"] = 1000 * ms
+            preset = ses.header.get("synthetic", {}).get("preset")
+            entry["preset"] = preset
+            if mode == "tracking":
+                entry["jitter_filtered"] = jitter(rows, True)
+                entry["jitter_raw"] = jitter(rows, False)
+                if preset != "static":
+                    entry["lag"] = lag_ms(gt, rows, ses.fps)
+            entry[mode] = ev
+            print(f"{folder} [{mode}] done: {len(rows)} frames, {1000 * ms:.1f} ms/pair", file=sys.stderr)
+        report.append(entry)
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    print("\n### Accuracy (anchor hand; independent = every pair on its own, tracking = smoothed)\n")
+    print("| session | preset | mode | pose rate | centre mm med / p95 | normal deg med / p95 | rotation deg med / p95"
+          " | fingertips mm med / p95 | frames |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for e in report:
+        for mode in ("independent", "tracking"):
+            ev = e[mode]
+            pr = "-" if ev["pose_rate"] is None else f"{100 * ev['pose_rate']:.1f} % of {ev['eligible']}"
+            print(f"| {Path(e['session']).name} | {e['preset']} | {mode} | {pr} | {fmt(ev['center_mm'])} / "
+                  f"{fmt(ev['center_mm'], 'p95')} | {fmt(ev['normal_deg'])} / {fmt(ev['normal_deg'], 'p95')} | "
+                  f"{fmt(ev['rotation_deg'])} / {fmt(ev['rotation_deg'], 'p95')} | {fmt(ev['fingertip_mm'])} / "
+                  f"{fmt(ev['fingertip_mm'], 'p95')} | {ev['frames']} |")
+    print("\n### Jitter (static) and lag (moving)\n")
+    print("| session | preset | raw jitter mm / deg RMS | filtered jitter mm / deg RMS | lag filtered / raw ms "
+          "| GT speed m/s |")
+    print("|---|---|---|---|---|---|")
+    for e in report:
+        jr, jf, lag = e.get("jitter_raw"), e.get("jitter_filtered"), e.get("lag")
+        js = lambda j: "-" if j is None else f"{j['position_mm_rms']:.2f} / {j['rotation_deg_rms']:.2f}"  # noqa
+        ls = "-" if not lag else f"{lag['filtered']:.0f} / {lag['raw']:.0f}"
+        sp = "-" if not lag or lag.get("mean_speed_m_s") is None else f"{lag['mean_speed_m_s']:.2f}"
+        print(f"| {Path(e['session']).name} | {e['preset']} | {js(jr)} | {js(jf)} | {ls} | {sp} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
