@@ -35,7 +35,7 @@ def _pose(index, middle, ring, little, thumb, abd=(8.0, 1.0, -6.0, -14.0)):
 # thumb: spread, lift, mcp, ip
 _THUMB_OUT = (52.0, 22.0, 4.0, 6.0)
 _THUMB_TOGETHER = (24.0, 12.0, 6.0, 6.0)
-_THUMB_TUCK = (6.0, 50.0, 38.0, 34.0)        # folded over the curled fingers
+_THUMB_TUCK = (-4.0, 42.0, 22.0, 18.0)       # folded over the curled fingers
 _THUMB_ACROSS = (-6.0, 40.0, 42.0, 28.0)     # folded across the palm (for "four")
 _THUMB_UP = (48.0, 36.0, 0.0, 0.0)
 

@@ -61,7 +61,7 @@ class HandShape:
     palm_bottom: float = -0.050    # palm body bottom edge (y), the wrist crease
 
     # per long finger: MCP (x, y), base splay (deg, + towards thumb), phalanx lengths, radii at MCP/PIP/DIP/tip
-    mcp_xy = {"index": (0.0215, 0.050), "middle": (0.0, 0.054), "ring": (-0.0195, 0.051), "little": (-0.035, 0.043)}
+    mcp_xy = {"index": (0.0215, 0.050), "middle": (0.0, 0.054), "ring": (-0.0195, 0.051), "little": (-0.0335, 0.043)}
     splay = {"index": 3.0, "middle": 0.0, "ring": -3.0, "little": -7.0}
     lengths = {"index": (0.041, 0.024, 0.020), "middle": (0.046, 0.028, 0.021), "ring": (0.043, 0.027, 0.021),
                "little": (0.034, 0.020, 0.019), "thumb": (0.046, 0.032, 0.027)}
@@ -97,7 +97,7 @@ def skeleton(angles: np.ndarray, shape: HandShape | None = None) -> dict:
         mcp = np.array([x * s, y * s, zc])
         d = rot((0, 0, 1), -(shape.splay[f] + abd)) @ np.array([0.0, 1.0, 0.0])  # + towards +X (thumb)
         p = np.array([0.0, 0.0, 1.0])
-        base = mcp - d * 0.030 * s
+        base = mcp - np.array([0.0, 0.030 * s, 0.0])  # inside the palm, along the metacarpal
         pts, pal = [base, mcp], [p]
         cur = mcp
         for L, ang in zip(shape.lengths[f], (mcp_f, pip_f, dip_f)):
@@ -189,7 +189,7 @@ def _tube(mb: MeshBuilder, pts, pal, radii, flat: float, m: int, cap_tip: bool, 
     r_tip = radii[-1]
     end = pts[-1] - tip_dir * r_tip  # centre of the fingertip's cap
     ctrl = [pts[0], pts[1], pts[2], pts[3], end]
-    rad = [radii[0], radii[0], radii[1], radii[2], r_tip]
+    rad = [0.8 * radii[0], radii[0], radii[1], radii[2], r_tip]
     palc = [pal[0], pal[0], pal[1], pal[2], pal[3]]
     P, R, N = [], [], []
     for k, ns in enumerate(samples):
@@ -292,6 +292,39 @@ def _forearm(mb: MeshBuilder, shape: HandShape, sleeve: bool, mat_skin: int = 0,
             mb.ring_strip(b, a, ARM_RING, mat_sleeve)
 
 
+def _ellipsoid(mb: MeshBuilder, centre, axes, radii, mat: int = 0, nu: int = 20, nv: int = 10):
+    """An ellipsoid with semi-axes ``radii`` along the columns of ``axes`` (3x3, orthonormal)."""
+    c = np.asarray(centre, np.float64)
+    A = np.asarray(axes, np.float64) * np.asarray(radii, np.float64)[None, :]
+    us = np.linspace(0, 2 * np.pi, nu, endpoint=False)
+    starts = []
+    for v in np.linspace(-np.pi / 2, np.pi / 2, nv + 2)[1:-1]:
+        local = np.stack([np.cos(v) * np.cos(us), np.cos(v) * np.sin(us), np.full_like(us, np.sin(v))], axis=1)
+        starts.append(mb.add_verts(c + local @ A.T))
+    for a, b in zip(starts, starts[1:]):
+        mb.ring_strip(a, b, nu, mat)
+    bottom = mb.add_verts(c - A[:, 2])
+    top = mb.add_verts(c + A[:, 2])
+    mb.fan(starts[0], bottom, nu, mat, flip=True)
+    mb.fan(starts[-1], top, nu, mat)
+
+
+def _muscles(mb: MeshBuilder, sk: dict, shape: HandShape, mat: int = 0):
+    """The thenar bulge (the ball of the thumb), following the thumb's metacarpal."""
+    s = shape.size
+    pts, pal, _ = sk["thumb"]
+    cmc, mcp = pts[1], pts[2]
+    d = mcp - cmc
+    L = np.linalg.norm(d)
+    d /= L
+    z = np.array([0.0, 0.0, 1.0])
+    lat = np.cross(d, z)
+    lat /= np.linalg.norm(lat)
+    zz = np.cross(lat, d)
+    centre = cmc + d * 0.30 * L - zz * 0.002 * s - lat * 0.010 * s
+    _ellipsoid(mb, centre, np.stack([lat, zz, d], axis=1), (0.0165 * s, 0.0115 * s, 0.60 * L), mat)
+
+
 def _nails(mb: MeshBuilder, sk: dict, mat: int = 1):
     """Small flattened nail plates on the back of each fingertip."""
     th = np.linspace(0, 2 * np.pi, 10, endpoint=False)
@@ -324,6 +357,7 @@ def hand_mesh(angles: np.ndarray, shape: HandShape | None = None, side: str = "r
         pts, pal, radii = sk[f]
         _tube(mb, pts, pal, radii, flat=0.88, m=RING, cap_tip=True,
               samples=(4, 10, 8, 6) if f == "thumb" else (6, 10, 8, 6))
+    _muscles(mb, sk, shape)
     _forearm(mb, shape, sleeve)
     if nails:
         _nails(mb, sk)

@@ -58,7 +58,8 @@ def configure_render(scene, engine: str, size: tuple[int, int], cycles_samples: 
             pass
 
 
-def set_workbench_beauty(scene, studio_light: str = "studio.sl", rotate_z: float = 0.0, aa: str = "8"):
+def set_workbench_beauty(scene, studio_light: str = "studio.sl", rotate_z: float = 0.0, aa: str = "8",
+                         shadows: bool = False, cavity: bool = False):
     sh = scene.display.shading
     sh.light = "STUDIO"
     try:
@@ -68,8 +69,16 @@ def set_workbench_beauty(scene, studio_light: str = "studio.sl", rotate_z: float
     sh.studiolight_rotate_z = rotate_z
     sh.color_type = "MATERIAL"
     sh.show_specular_highlight = True
-    sh.show_cavity = False
-    sh.show_shadows = False
+    sh.show_cavity = cavity
+    if cavity:
+        sh.cavity_type = "WORLD"
+        sh.cavity_ridge_factor = 0.3
+        sh.cavity_valley_factor = 1.0
+    sh.show_shadows = shadows
+    if shadows:
+        sh.shadow_intensity = 0.35
+        scene.display.light_direction = (0.45, 0.55, 0.7)
+        scene.display.shadow_shift = 0.05
     sh.show_object_outline = False
     sh.show_backface_culling = False
     scene.display.render_aa = aa
@@ -117,10 +126,10 @@ def add_lights(scene, rng: np.random.Generator, strength: float = 1.0):
         bg = world.node_tree.nodes.get("Background")
         if bg is not None:
             bg.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1)
-            bg.inputs["Strength"].default_value = 0.6 * strength
+            bg.inputs["Strength"].default_value = 0.35 * strength
     except AttributeError:
         pass
-    spots = [((-0.5, -0.6, -0.1), 60.0), ((0.7, -0.1, 0.0), 22.0), ((0.1, -0.5, 1.2), 18.0)]
+    spots = [((-0.5, -0.6, -0.1), 5.0), ((0.7, -0.1, 0.0), 2.0), ((0.1, -0.5, 1.2), 1.5)]
     for i, (pos, power) in enumerate(spots):
         light = bpy.data.lights.new(f"light{i}", "AREA")
         light.energy = power * strength * float(rng.uniform(0.7, 1.3))

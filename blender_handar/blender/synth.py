@@ -257,15 +257,12 @@ class Renderer:
                     for view, bg in (("left", bl), ("right", br)):
                         lab = _labels_from_ids(r["id_" + view])
                         img, lab = self._finish(r[view], bg, lab, fp, i, view)
-                        if self.margin:
-                            m = self.margin  # the warp already produced the image size
-                            img, lab = img[:self.cal.image_size[1], :self.cal.image_size[0]], lab
-                            del m
                         imgs[view], labels[view] = img, lab
                     writer.add(imgs["left"], imgs["right"])
                     if o.masks:
                         for view in ("left", "right"):
-                            cv2.imwrite(str(out / "masks" / view / f"{i:06d}.png"), labels[view])
+                            cv2.imwrite(str(out / "masks" / view / f"{i:06d}.png"), labels[view],
+                                        [cv2.IMWRITE_PNG_COMPRESSION, 9])
                     row = {"frame": i, "hands": [self.hand_record(h, labels, fp) for h in fp.hands if h.present],
                            "background": plan.backgrounds[fp.background][0],
                            "background_depth_m": plan.backgrounds[fp.background][2],
