@@ -196,6 +196,7 @@ class SessionPlan:
     sleeves: dict            # side -> bool
     face: dict | None        # {"center_m": [..], "scale": s}
     scene: dict | None = None  # interaction: objects and events (scene.json)
+    objects: list | None = None  # interaction: object descriptions (name, shape, size_m, position in palm)
 
 
 def _smooth_noise(rng, n, amp, n_terms=3, base_period=(90, 220)):
@@ -335,6 +336,20 @@ def _anchor_track(o, rng, n, amp_deg=25.0, amp_xy=0.05):
     return [G.make_pose(_anchor_rotation(rx[i], ry[i], rz[i]), (px[i], py[i], pz[i])) for i in range(n)]
 
 
+HOVER_MARGIN_M = 0.012
+GRAB_MARGIN_M = 0.020
+
+
+def _nearest(objects, positions, point, margin):
+    """Name of the object nearest to ``point`` whose centre is within size/2 + margin of it, else None."""
+    best, best_d = None, None
+    for ob in objects:
+        d = float(np.linalg.norm(np.asarray(positions[ob["name"]]) - point))
+        if d < ob["size_m"] / 2 + margin and (best_d is None or d < best_d):
+            best, best_d = ob["name"], d
+    return best
+
+
 OBJECTS = (
     {"name": "cube", "shape": "cube", "size_m": 0.030, "position": (0.022, 0.012, 0.035)},
     {"name": "ball", "shape": "sphere", "size_m": 0.030, "position": (-0.022, 0.030, 0.035)},
@@ -371,19 +386,23 @@ def _plan_two_hands(o, rng, gentle: bool):
     a_track = P.PostureTrack([(0, "open_spread"), (int(0.62 * n), "open_spread"), (int(0.66 * n), "open_together"),
                               (int(0.72 * n), "open_together"), (int(0.76 * n), "open_spread")],
                              transition=max(3, n // 30))
-    script = _pointer_script(n, OBJECTS, gentle)
+    objects = [dict(ob, position=tuple(float(v) for v in np.array(ob["position"]) + rng.uniform(-0.006, 0.006, 3)))
+               for ob in OBJECTS]
+    order = [int(k) for k in rng.permutation(len(objects))]  # which object is hovered first, which is grabbed
+    objects = [objects[k] for k in order]
+    script = _pointer_script(n, objects, gentle)
     p_track = P.PostureTrack([(fr, key) for fr, _, _, key in script], transition=max(3, n // 24))
     shape_p = G.HandShape(size=size_p)
-    release_pos = np.array([0.075, -0.030, 0.055])
+    release_pos = np.array([0.075, -0.030, 0.055]) + rng.uniform(-0.01, 0.01, 3)
     # pointer effector targets in the anchor palm frame, per key
     key_pos = []
     for fr, kind, obj, key in script:
         if kind == "out":
             tgt = np.array([0.32, 0.10, 0.10])
         elif kind == "approach":
-            tgt = np.array(OBJECTS[obj]["position"]) + np.array([0.08, 0.02, 0.05])
+            tgt = np.array(objects[obj]["position"]) + np.array([0.08, 0.02, 0.05])
         elif kind in ("hover", "grab"):
-            tgt = np.array(OBJECTS[obj]["position"], np.float64)
+            tgt = np.array(objects[obj]["position"], np.float64)
         elif kind == "move":
             tgt = release_pos
         else:
@@ -395,7 +414,7 @@ def _plan_two_hands(o, rng, gentle: bool):
     face = _face(o, rng, True)
     wob = [_smooth_noise(rng, n, 6.0) for _ in range(3)]
     frames = []
-    obj_pose = {ob["name"]: np.array(ob["position"], np.float64) for ob in OBJECTS}
+    obj_pose = {ob["name"]: np.array(ob["position"], np.float64) for ob in objects}
     held = None
     held_offset = np.zeros(3)
     for i in range(n):
@@ -422,23 +441,22 @@ def _plan_two_hands(o, rng, gentle: bool):
         # object bookkeeping (grab when the pointer closes to a fist at an object, release when it opens)
         grab_pt_palm = G.transform(np.linalg.inv(A), G.transform(Mp, pts["grab_point"][None]))[0]
         if held is None and pinfo["key"] == "grab":
-            for ob in OBJECTS:
-                if np.linalg.norm(obj_pose[ob["name"]] - grab_pt_palm) < ob["size_m"] / 2 + 0.02:
-                    held = ob["name"]
-                    held_offset = obj_pose[held] - grab_pt_palm
-                    break
+            held = _nearest(objects, {k: v for k, v in obj_pose.items()}, grab_pt_palm, GRAB_MARGIN_M)
+            if held is not None:
+                held_offset = obj_pose[held] - grab_pt_palm
         elif held is not None and pinfo["key"] != "grab":
             held = None
         if held is not None:
             obj_pose[held] = grab_pt_palm + held_offset
         objs_palm = {}
         objs_cam = {}
-        for ob in OBJECTS:
+        for ob in objects:
             Mo = G.make_pose(np.eye(3), obj_pose[ob["name"]])
             objs_palm[ob["name"]] = Mo
             objs_cam[ob["name"]] = A @ Mo
         frames.append(FramePlan(hands, 0, face is not None, light, objs_cam, objs_palm))
     plan = SessionPlan(o, frames, bgs, {"left": _yesno(o.sleeve, rng), "right": _yesno(o.sleeve, rng)}, face)
+    plan.objects = objects
     plan.scene = interaction_scene(plan)
     return plan
 
@@ -451,8 +469,6 @@ def _plan_interaction(o, rng):
     return _plan_two_hands(o, rng, gentle=False)
 
 
-HOVER_MARGIN_M = 0.012
-GRAB_MARGIN_M = 0.020
 
 
 def interaction_scene(plan: SessionPlan) -> dict:
@@ -461,7 +477,7 @@ def interaction_scene(plan: SessionPlan) -> dict:
     the object's half size + HOVER_MARGIN_M of its centre), ``grab`` (pointer closes to ``grab`` with its grab point
     within half size + GRAB_MARGIN_M), ``release`` (the fist opens), with the object's final pose."""
     objs = []
-    for ob in OBJECTS:
+    for ob in plan.objects:
         objs.append({"name": ob["name"], "shape": ob["shape"], "size_m": ob["size_m"],
                      "pose_in_palm": G.r6(plan.frames[0].objects_in_palm[ob["name"]])})
     events = []
@@ -472,7 +488,7 @@ def interaction_scene(plan: SessionPlan) -> dict:
         p = fp.hands[1]
         pts = G.palm_points(p.angles, G.HandShape(size=p.size), "right")
         tip = G.transform(np.linalg.inv(A) @ p.camera_from_palm, pts["fingertips"][1][None])[0]
-        for ob in OBJECTS:
+        for ob in plan.objects:
             name = ob["name"]
             c = fp.objects_in_palm[name][:3, 3]
             on = p.posture_key == "point" and np.linalg.norm(tip - c) < ob["size_m"] / 2 + HOVER_MARGIN_M
@@ -481,15 +497,14 @@ def interaction_scene(plan: SessionPlan) -> dict:
             elif not on and name in hovering:
                 events.append({"type": "hover", "object": name, "start_frame": hovering.pop(name),
                                "end_frame": i - 1})
-        moved = [ob["name"] for ob in OBJECTS if i > 0 and not np.allclose(
+        moved = [ob["name"] for ob in plan.objects if i > 0 and not np.allclose(
             fp.objects_in_palm[ob["name"]], plan.frames[i - 1].objects_in_palm[ob["name"]], atol=1e-9)]
         if held is None and p.posture_key == "grab" and i > 0 and plan.frames[i - 1].hands[1].posture_key != "grab":
             grab_pt = G.transform(np.linalg.inv(A) @ p.camera_from_palm, pts["grab_point"][None])[0]
-            for ob in OBJECTS:
-                if np.linalg.norm(fp.objects_in_palm[ob["name"]][:3, 3] - grab_pt) < ob["size_m"] / 2 + GRAB_MARGIN_M:
-                    held = ob["name"]
-                    events.append({"type": "grab", "object": held, "frame": i})
-                    break
+            held = _nearest(plan.objects, {k: v[:3, 3] for k, v in fp.objects_in_palm.items()}, grab_pt,
+                            GRAB_MARGIN_M)
+            if held is not None:
+                events.append({"type": "grab", "object": held, "frame": i})
         elif held is not None and p.posture_key != "grab":
             events.append({"type": "release", "object": held, "frame": i,
                            "pose_in_palm": G.r6(fp.objects_in_palm[held])})
@@ -499,7 +514,7 @@ def interaction_scene(plan: SessionPlan) -> dict:
     for name, start in hovering.items():
         events.append({"type": "hover", "object": name, "start_frame": start, "end_frame": n - 1})
     events.sort(key=lambda e: e.get("frame", e.get("start_frame", 0)))
-    final = {ob["name"]: G.r6(plan.frames[-1].objects_in_palm[ob["name"]]) for ob in OBJECTS}
+    final = {ob["name"]: G.r6(plan.frames[-1].objects_in_palm[ob["name"]]) for ob in plan.objects}
     return {"format": "handar-scene", "version": 1, "frame_of_reference": "palm frame of the anchor hand (left)",
             "objects": objs, "events": events, "final_pose_in_palm": final,
             "rules": {"hover": f"pointer posture point and index fingertip within size/2 + {HOVER_MARGIN_M} m of "

@@ -95,20 +95,34 @@ def test_postures_plan_covers_all_postures_and_skin_tones():
     assert {f.hands[0].side for f in plan.frames} == {"left", "right"}
 
 
-def test_interaction_events_from_geometry():
-    plan = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset="interaction", seed=3, frames=120)))
+@pytest.mark.parametrize("preset, seed", [("interaction", 3), ("interaction", 0), ("demo", 7)])
+def test_interaction_events_from_geometry(preset, seed):
+    plan = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset=preset, seed=seed, frames=120)))
     sc = plan.scene
-    kinds = [(e["type"], e["object"]) for e in sc["events"]]
-    assert ("hover", "cube") in kinds and ("hover", "ball") in kinds
-    assert ("grab", "ball") in kinds and ("release", "ball") in kinds
-    grab = next(e for e in sc["events"] if e["type"] == "grab")
-    rel = next(e for e in sc["events"] if e["type"] == "release")
-    assert grab["frame"] < rel["frame"]
-    start = next(o for o in sc["objects"] if o["name"] == "ball")["pose_in_palm"]
-    end = np.array(sc["final_pose_in_palm"]["ball"])
-    assert np.linalg.norm(end[:3, 3] - np.array(start)[:3, 3]) > 0.03  # the ball was moved
-    cube_end = np.array(sc["final_pose_in_palm"]["cube"])
-    assert np.allclose(cube_end, np.array(next(o for o in sc["objects"] if o["name"] == "cube")["pose_in_palm"]))
+    hovers = [e for e in sc["events"] if e["type"] == "hover"]
+    grabs = [e for e in sc["events"] if e["type"] == "grab"]
+    releases = [e for e in sc["events"] if e["type"] == "release"]
+    assert len(grabs) == 1 and len(releases) == 1 and len(hovers) >= 2
+    second = hovers[-1]["object"]  # the last hovered object is the one grabbed
+    longest = max(hovers[:-1], key=lambda e: e["end_frame"] - e["start_frame"])  # hovers on the way also count
+    first = longest["object"]
+    assert first != second and grabs[0]["object"] == second == releases[0]["object"]
+    assert hovers[-1]["end_frame"] < grabs[0]["frame"] < releases[0]["frame"]
+    start = {o["name"]: np.array(o["pose_in_palm"]) for o in sc["objects"]}
+    end = {k: np.array(v) for k, v in sc["final_pose_in_palm"].items()}
+    assert np.allclose(end[second], np.array(releases[0]["pose_in_palm"]))
+    assert np.linalg.norm(end[second][:3, 3] - start[second][:3, 3]) > 0.03  # the grabbed object was moved
+    for name in start:
+        if name != second:
+            assert np.allclose(end[name], start[name])  # the others stay where they were
+    # the hovered object really is under the pointer's index fingertip during the hover
+    h = longest
+    mid = (h["start_frame"] + h["end_frame"]) // 2
+    fp = plan.frames[mid]
+    p = fp.hands[1]
+    tip_cam = G.transform(p.camera_from_palm, G.palm_points(p.angles, G.HandShape(size=p.size), "right")
+                          ["fingertips"][1][None])[0]
+    assert np.linalg.norm(tip_cam - fp.objects[first][:3, 3]) < 0.03
 
 
 def test_distortion_canvas_covers_the_warp():
