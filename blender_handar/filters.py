@@ -103,8 +103,10 @@ class OneEuroQuaternion:
 
 @dataclasses.dataclass
 class PoseFilterParams:
-    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 8.0, 1.0))
-    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 1.0, 1.0))
+    # measured (tools/bench_tracking.py, docs/tracking.md): at rest these leave < 0.1 mm / 0.1 deg of jitter on the
+    # static session; the high betas open the filter as soon as the hand moves (demo: rotation error as unfiltered)
+    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 40.0, 1.0))
+    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 10.0, 1.0))
 
 
 class PoseFilter:

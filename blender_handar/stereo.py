@@ -36,6 +36,8 @@ class StereoSettings:
     plane_ransac_px: float = 0.6    # inlier threshold of the RANSAC plane, in full-res disparity pixels
     palm_sample_fraction: float = 0.8  # dense samples inside this fraction of the palm radius
     min_plane_points: int = 12
+    center_from_tip_r: float = 3.7  # open hand: palm centre this many palm radii from the far end (0: off)
+    tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     plane_source: str = "both"      # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
     outline_depth_m: float = 0.006  # outline (mid-plane) -> palm front surface, towards the camera
     palm_faces_camera: bool = True
@@ -62,6 +64,8 @@ class StereoHand:
     fingertips_left_rect: np.ndarray  # (n, 2)
     valleys_left_rect: np.ndarray    # (m, 2)
     dense_points: np.ndarray | None = None  # (k, 3) u, v, d samples used (full-res rectified px), for debugging
+    axis: np.ndarray | None = None   # (3,) unit +Y on the palm plane (towards the fingers)
+    palm_center_dt: np.ndarray | None = None  # the detector's palm centre on the plane (before the tip rule)
 
 
 class StereoRig:
@@ -601,6 +605,27 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
         center = ray_plane(ray, point, normal)
         if center is not None and not settings.z_min_m <= center[2] <= settings.z_max_m:
             center, normal = None, None
+    axis = None
+    center_dt = center
+    if center is not None:
+        # +Y on the plane: the detector's wrist->fingers direction lifted onto the palm plane
+        direction, _ = _hand_axis(rig, hl, pl, scale_r)
+        far = ray_plane(rig.ray(np.asarray(pl) + direction * scale_r), center, normal)
+        if far is not None and np.linalg.norm(far - center) > 1e-6:
+            axis = (far - center) / np.linalg.norm(far - center)
+        if axis is not None and settings.center_from_tip_r and getattr(hl, "posture", None) == "open":
+            # the distance-transform centre of a silhouette slides along the hand with the wrist and the finger
+            # webs; an open hand's far end (the middle fingertip) is a fixed anatomical distance from the palm
+            # centre, in palm radii: put the centre there along the axis (metric, on the plane), keep it across
+            cnt = rig.rectify_points("left", _pts(hl, "contour"))
+            if len(cnt) >= 8:
+                top2 = cnt[int(np.argmax((cnt - np.asarray(pl)) @ direction))]
+                top = ray_plane(rig.ray(top2), center, normal)
+                r3 = scale_r * center[2] / rig.f
+                if top is not None:
+                    along = float((top - center) @ axis)
+                    if along > 2.5 * r3:
+                        center = center + (along - settings.center_from_tip_r * r3) * axis
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
     tips_r = rig.rectify_points("right", _pts(hr, "fingertips"))
     vall_l = rig.rectify_points("left", _pts(hl, "valleys"))
@@ -613,6 +638,14 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
         center = rig.triangulate(pl, float(pl[0] - pr[0]))[0]
     dt = match_points(rig, tips_l, tips_r, d_ref, settings)
     dvv = match_points(rig, vall_l, vall_r, d_ref, settings)
+    if len(samples) and len(tips_l):
+        # a fingertip's depth from the dense outline samples around it (the matched detections are coarse)
+        near_r = settings.tip_dense_radius * scale_r
+        for k, p in enumerate(tips_l):
+            dd = np.hypot(samples[:, 0] - p[0], samples[:, 1] - p[1])
+            sel = dd <= near_r
+            if sel.sum() >= 3:
+                dt[k] = float(np.median(samples[sel, 2]))
     tips3 = [None if not np.isfinite(d) else rig.triangulate(p, d)[0] for p, d in zip(tips_l, dt)]
     vall3 = [None if not np.isfinite(d) else rig.triangulate(p, d)[0] for p, d in zip(vall_l, dvv)]
     if normal is None:
@@ -626,4 +659,4 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                       palm_right_rect=np.asarray(pr, np.float64), disparity=rig.depth_to_disparity(center[2]),
                       palm_center=np.asarray(center, np.float64), plane_normal=normal, plane_inliers=inliers,
                       fingertips=tips3, valleys=vall3, fingertips_left_rect=tips_l, valleys_left_rect=vall_l,
-                      dense_points=samples)
+                      dense_points=samples, axis=axis, palm_center_dt=center_dt)

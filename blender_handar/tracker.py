@@ -242,25 +242,20 @@ class Tracker:
 
     def _towards_middle(self, sh, n_rect):
         """Direction (rectified frame) from the palm centre towards the middle finger's base: the detector's
-        wrist->fingers direction, refined by the mean of the extended fingers' tips (not the thumb)."""
+        wrist->fingers direction lifted onto the palm plane (stereo), else the mean of the fingertips."""
+        if sh.axis is not None:
+            return sh.axis
         rig = self.rig
         hand = sh.left
-        pc = np.asarray(sh.palm_left_rect, np.float64)
-        plane_pt = sh.palm_center
         tips = np.asarray(sh.fingertips_left_rect, np.float64).reshape(-1, 2)
         ti = getattr(hand, "thumb_index", None)
-        if len(tips) >= 3:
-            keep = [i for i in range(len(tips)) if i != ti]
-            target = tips[keep].mean(axis=0)
-        else:
-            d = np.asarray(getattr(hand, "direction", (0.0, -1.0)), np.float64)
-            if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
-                return None
-            target = pc + d / np.linalg.norm(d) * float(hand.palm_radius)
-        X = ray_plane(rig.ray(target), plane_pt, n_rect)
+        keep = [i for i in range(len(tips)) if i != ti]
+        if not keep:
+            return None
+        X = ray_plane(rig.ray(tips[keep].mean(axis=0)), sh.palm_center, n_rect)
         if X is None:
             return None
-        v = X - plane_pt
+        v = X - sh.palm_center
         return v if np.linalg.norm(v) > 1e-6 else None
 
     # --- over time ---------------------------------------------------------------------------------------------

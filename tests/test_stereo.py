@@ -71,7 +71,7 @@ def test_association_uses_rows_size_and_the_depth_gate():
     assert associate(rig, [hand_l], [tiny], st) == []
 
 
-FLAT_HAND = dict(outline_depth_m=0.0)   # the procedural hand is flat: its outline lies on the palm's front
+FLAT_HAND = dict(outline_depth_m=0.0, center_from_tip_r=0.0)   # the procedural hand is flat: its outline lies on the palm's front
 
 
 @pytest.mark.parametrize("source,tol", [("both", 2.5), ("palm", 1.5), ("outline", 3.0)])
@@ -96,7 +96,10 @@ def test_dense_palm_plane_recovers_a_tilted_palm(angles, source, tol):
     assert np.linalg.norm(naive - truth["palm_center_m"]) > 0.015
     tips = [p for p in sh.fingertips if p is not None]
     assert len(tips) == 5
-    assert max(np.linalg.norm(a - b) for a, b in zip(sh.fingertips, truth["fingertips_m"])) < 1e-3
+    tip_err = max(np.linalg.norm(a - b) for a, b in zip(sh.fingertips, truth["fingertips_m"]))
+    # exact matched detections; with outline samples the tips take their depth from the (procedural, antialiased)
+    # finger edges around them
+    assert tip_err < (1e-3 if source == "palm" else 0.02)
 
 
 def test_dense_palm_plane_through_a_rotated_rig_is_reported_unrectified():

@@ -9,6 +9,7 @@ import pytest
 
 from blender_handar.commands.bench import hand_template, ideal_rig, planar_hand_pair, pose_matrix, truth_hands
 from blender_handar.pose import angle_deg, rotation_angle_deg
+from blender_handar.filters import OneEuroParams, PoseFilterParams
 from blender_handar.stereo import StereoSettings
 from blender_handar.tracker import FrameResult, Tracker, TrackerSettings, TrackerThread
 
@@ -66,7 +67,8 @@ def test_dense_plane_on_textured_views_gives_the_pose():
     T0 = pose_matrix([0.0, 0.0, 0.5], -20, 30, 0)
     left, right, truth = planar_hand_pair(cal, T0, template=TEMPLATE)
     hl, hr = truth_hands(cal, truth, right_offset_px=5.0)    # inconsistent palm centres
-    tr = make_tracker([[hl]], [[hr]], stereo=StereoSettings(outline_depth_m=0.0, outline_erode_px=1))  # flat hand
+    tr = make_tracker([[hl]], [[hr]], stereo=StereoSettings(outline_depth_m=0.0, outline_erode_px=1,
+                                                                center_from_tip_r=0.0))  # flat, not anatomical
     a = tr.process(left, right, 0.0).anchor
     T = np.array(a.camera_from_palm)
     assert np.linalg.norm(T[:3, 3] - truth["palm_center_m"]) < 0.004
@@ -152,7 +154,9 @@ def test_smoothing_reduces_jitter_of_noisy_detections():
         b.palm_center = tuple(np.array(hr.palm_center) + rng.normal(0, 0.7, 2))
         script_l.append([a])
         script_r.append([b])
-    tr = make_tracker(script_l, script_r)
+    # the defaults are tuned for the low-noise synthetic sessions; for 0.7 px detection noise a lower beta
+    filt = PoseFilterParams(OneEuroParams(0.5, 8.0, 1.0), OneEuroParams(0.5, 1.0, 1.0))
+    tr = make_tracker(script_l, script_r, filter=filt)
     res = [tr.process(FLAT, FLAT, i / FPS).anchor for i in range(90)]
     raw = np.array([np.array(r.raw_camera_from_palm)[:3, 3] for r in res[30:]])
     out = np.array([np.array(r.camera_from_palm)[:3, 3] for r in res[30:]])

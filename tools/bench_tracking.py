@@ -182,40 +182,31 @@ def jitter(rows, use_filtered=True):
 
 
 def lag_ms(gt, rows, fps):
-    """Delay (ms) that best aligns the smoothed anchor position with the ground truth, and the raw one's."""
-    out = {}
-    for key in ("filtered", "raw"):
-        pts, gts = {}, {}
-        for i, (g_row, res) in enumerate(zip(gt, rows)):
-            g = gt_anchor(g_row)
-            a = res.anchor
-            if g is None or a is None or a.state != "tracking":
-                continue
-            pose = a.camera_from_palm if key == "filtered" else a.raw_camera_from_palm
-            if pose is None:
-                continue
-            pts[i] = np.asarray(pose, float)[:3, 3]
-            gts[i] = np.asarray(g["camera_from_palm"], float)[:3, 3]
-        if len(pts) < 10:
-            return None
-        best = None
-        for k in range(0, 10):
-            e = [np.linalg.norm(pts[i] - gts[i - k]) for i in pts if i - k in gts]
-            if len(e) < 5:
-                continue
-            m = float(np.mean(e))
-            if best is None or m < best[1]:
-                best = (k, m)
-        out[key] = None if best is None else 1000.0 * best[0] / fps
+    """The lag the smoothing adds (ms): tau in filtered(t) ~ raw(t - tau), by least squares on the ground-truth
+    velocity (raw - filtered ~ tau * v); also the mean anchor speed."""
+    num = den = 0.0
     speed = []
-    idx = sorted(i for i in range(len(gt)) if gt_anchor(gt[i]) is not None)
-    for a, b in zip(idx, idx[1:]):
-        if b == a + 1:
-            pa = np.asarray(gt_anchor(gt[a])["palm_center_m"])
-            pb = np.asarray(gt_anchor(gt[b])["palm_center_m"])
-            speed.append(np.linalg.norm(pb - pa) * fps)
-    out["mean_speed_m_s"] = float(np.mean(speed)) if speed else None
-    return out
+    prev = None
+    for i, (g_row, res) in enumerate(zip(gt, rows)):
+        g = gt_anchor(g_row)
+        a = res.anchor
+        if g is None:
+            prev = None
+            continue
+        p = np.asarray(g["camera_from_palm"], float)[:3, 3]
+        v = None if prev is None or prev[0] != i - 1 else (p - prev[1]) * fps
+        prev = (i, p)
+        if v is None:
+            continue
+        speed.append(np.linalg.norm(v))
+        if a is None or a.state != "tracking" or a.camera_from_palm is None or a.raw_camera_from_palm is None:
+            continue
+        d = np.asarray(a.raw_camera_from_palm, float)[:3, 3] - np.asarray(a.camera_from_palm, float)[:3, 3]
+        num += float(d @ v)
+        den += float(v @ v)
+    if den <= 0:
+        return None
+    return {"filtered": 1000.0 * num / den, "raw": 0.0, "mean_speed_m_s": float(np.mean(speed)) if speed else None}
 
 
 def fmt(s, key="median"):
@@ -267,13 +258,13 @@ def main(argv=None):
                   f"{fmt(ev['rotation_deg'])} / {fmt(ev['rotation_deg'], 'p95')} | {fmt(ev['fingertip_mm'])} / "
                   f"{fmt(ev['fingertip_mm'], 'p95')} | {ev['frames']} |")
     print("\n### Jitter (static) and lag (moving)\n")
-    print("| session | preset | raw jitter mm / deg RMS | filtered jitter mm / deg RMS | lag filtered / raw ms "
+    print("| session | preset | raw jitter mm / deg RMS | filtered jitter mm / deg RMS | lag added by the filter ms "
           "| GT speed m/s |")
     print("|---|---|---|---|---|---|")
     for e in report:
         jr, jf, lag = e.get("jitter_raw"), e.get("jitter_filtered"), e.get("lag")
         js = lambda j: "-" if j is None else f"{j['position_mm_rms']:.2f} / {j['rotation_deg_rms']:.2f}"  # noqa
-        ls = "-" if not lag else f"{lag['filtered']:.0f} / {lag['raw']:.0f}"
+        ls = "-" if not lag else f"{lag['filtered']:.0f}"
         sp = "-" if not lag or lag.get("mean_speed_m_s") is None else f"{lag['mean_speed_m_s']:.2f}"
         print(f"| {Path(e['session']).name} | {e['preset']} | {js(jr)} | {js(jf)} | {ls} | {sp} |")
     return 0
