@@ -142,20 +142,22 @@ class HandDetector:
             out["dark_above"] = float(np.mean(band < 0.45 * med)) if band.size else 0.0
         return out
 
-    def _score(self, hand: Hand, img_wh, face_boxes) -> tuple[float, str]:
-        """Hand-likeness in 0..1 with the reason for a rejection (explainable)."""
+    def _score(self, hand: Hand, img_wh, face_boxes, trusted: bool = False) -> tuple[float, str]:
+        """Hand-likeness in 0..1 with the reason for a rejection (explainable). ``trusted`` masks (given by the
+        caller, e.g. gated by depth) skip the wall rules: a close hand may fill the frame."""
         iw, ih = img_wh
         x, y, w, h = hand.bbox
         r = hand.palm_radius
         if r < max(2.0, 0.012 * iw):
             return 0.0, "too small"
         sides = int(x <= 1) + int(y <= 1) + int(x + w >= iw - 1) + int(y + h >= ih - 1)
-        if sides >= 3:
-            return 0.0, "touches 3+ borders (wall)"
-        if w * h > 0.6 * iw * ih:
-            return 0.0, "frame-sized (wall)"
-        if r > 0.35 * min(iw, ih):
-            return 0.0, "too wide for a hand"
+        if not trusted:
+            if sides >= 3:
+                return 0.0, "touches 3+ borders (wall)"
+            if w * h > 0.6 * iw * ih:
+                return 0.0, "frame-sized (wall)"
+            if r > 0.35 * min(iw, ih):
+                return 0.0, "too wide for a hand"
         cx, cy = hand.palm_center
         for (fx, fy, fw, fh) in face_boxes:
             if fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.3 * fh <= cy <= fy + 1.2 * fh:
@@ -176,10 +178,12 @@ class HandDetector:
             score *= 5.0 / ar
         if hand.extended_fingers == 0 and ar > 3.0:
             score *= 0.7
-        score *= 1.0 if sides <= 1 else 0.8
+        if not trusted:
+            score *= 1.0 if sides <= 1 else 0.8
         return float(score), "ok"
 
-    def _hands_from_small_mask(self, m01: np.ndarray, s: float, faces_small: list, full_wh) -> list[Hand]:
+    def _hands_from_small_mask(self, m01: np.ndarray, s: float, faces_small: list, full_wh,
+                               trusted: bool = False) -> list[Hand]:
         H, W = m01.shape
         self._last_scale = s
         n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
@@ -209,7 +213,7 @@ class HandDetector:
             if hand is None:
                 continue
             hand.details.update(self._context(hand, lab, j, m01))
-            score, why = self._score(hand, (W, H), faces_small)
+            score, why = self._score(hand, (W, H), faces_small, trusted)
             hand.score = score
             self.last_candidates.append((hand, score, why))
             if score <= 0.3:
@@ -291,7 +295,7 @@ class HandDetector:
             _, small, _ = self._prepare(image_bgr)
             if small.shape[:2] == m01.shape:
                 faces = detect_faces(small, work_width=small.shape[1], min_size_frac=0.08)
-        return self._hands_from_small_mask(m01, s, faces, (w, h))
+        return self._hands_from_small_mask(m01, s, faces, (w, h), trusted=True)
 
 
 def hand_mask(hands: list[Hand], size) -> np.ndarray:

@@ -31,6 +31,7 @@ FINGER_WIDTH = 0.55  # one finger's width in palm radii (touching fingers count 
 THUMB_TIP_MIN = 1.8  # reach needed by a finger sticking out sideways (the thumb)
 THUMB_ANGLE = 50.0   # degrees from the hand axis beyond which a finger counts as "sideways"
 MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this
+GROUP_WIDTH = 0.45   # width of one finger within a group of touching fingers (4 together span ~ the palm)
 SINGLE_MAX = 1.8     # an arc narrower than this many finger widths is one finger
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
@@ -180,11 +181,23 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
         return best
     singles = [w_ for qi, _, w_ in arcs if qi >= 1 and w_ < 1.3 * fw]
     fw_est = float(np.clip(np.median(singles), 0.35 * r, 0.8 * r)) if len(singles) >= 2 else fw
+    # a component that splits into several arcs somewhere (a V of spread fingers merging at the base) counts its
+    # arcs, wide ones by the measured finger width; one that is a single solid block on every circle (fingers
+    # held together) counts by its width in group-finger widths
+    n_arcs = np.zeros((len(radii), k), int)
+    for q_, l_, _ in arcs:
+        n_arcs[q_, l_] += 1
+    solid = n_arcs.max(axis=0) <= 1
     for qi in range(len(radii)):
         cnt = np.zeros(k, int)
         for q_, l_, w_ in arcs:
-            if q_ == qi:
-                cnt[l_] += 1 if w_ < SINGLE_MAX * fw_est else int(np.clip(round(w_ / fw_est), 2, 4))
+            if q_ != qi:
+                continue
+            if w_ < SINGLE_MAX * fw_est:
+                cnt[l_] += 1
+            else:
+                unit = min(fw_est, GROUP_WIDTH * r) if solid[l_] else fw_est
+                cnt[l_] += int(np.clip(round(w_ / unit), 2, 4))
         best = np.maximum(best, cnt)
     return best
 

@@ -23,6 +23,7 @@ import numpy as np
 
 BINS = 128
 MAX_SHIFT = 10.0
+MAX_ODDS_DROP = 8.0
 DATA_DIR = os.path.join(os.path.dirname(__file__), "data")
 MODEL_PATH = os.path.join(DATA_DIR, "skin_hist.npz")
 
@@ -138,7 +139,9 @@ class SkinModel:
             hi = chroma_hist(ycc[::2, ::2])
             hi = cv2.GaussianBlur(hi, self._blur, 1.2)
             hi /= max(float(hi.sum()), 1e-9)
-            n = (1 - self.image_weight) * n + self.image_weight * hi
+            # a colour common in this picture is less likely skin, but by at most MAX_ODDS_DROP: a hand that
+            # fills much of the frame (or a flat synthetic colour) must not be argued away by its own pixels
+            n = np.minimum((1 - self.image_weight) * n + self.image_weight * hi, MAX_ODDS_DROP * n)
         ps = self.prior * s
         post = ps / (ps + (1 - self.prior) * n + 1e-12)
         return (post * 255.0).astype(np.float32)

@@ -1,0 +1,212 @@
+"""Hand perception: finger counting and postures on drawn masks, robustness on odd images, accuracy on the real
+photos and silhouettes (thresholds = the levels measured by tools/bench_perception.py, see docs/perception.md)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from blender_handar.perception import Hand, HandDetector, SkinModel, analyse_mask, hand_mask
+
+ROOT = Path(__file__).resolve().parents[1]
+SKIN_BGR = (120, 150, 215)  # a typical light skin tone (B, G, R)
+
+
+def draw_hand(img, n_fingers, cx=320, cy=300, R=45, together=False, thumb=False, arm=True, color=255,
+              angle0=-90.0):
+    """Palm disc, forearm to the bottom border, ``n_fingers`` fingers fanned (or side by side) above the palm."""
+    cv2.circle(img, (cx, cy), R, color, -1)
+    if arm:
+        cv2.rectangle(img, (cx - int(0.75 * R), cy), (cx + int(0.75 * R), img.shape[0] - 1), color, -1)
+    fw = int(0.42 * R)
+    L = 1.9 * R
+    if together:
+        xs = np.linspace(-0.55 * R, 0.55 * R, n_fingers) if n_fingers > 1 else [0.0]  # touching
+        for x in xs:
+            x0 = int(cx + x)
+            cv2.line(img, (x0, cy - int(0.5 * R)), (x0, int(cy - R - L)), color, fw + 3)
+    else:
+        for i in range(n_fingers):
+            a = math.radians(angle0 + (i - (n_fingers - 1) / 2) * 22)
+            p0 = (int(cx + 0.8 * R * math.cos(a)), int(cy + 0.8 * R * math.sin(a)))
+            p1 = (int(cx + (R + L) * math.cos(a)), int(cy + (R + L) * math.sin(a)))
+            cv2.line(img, p0, p1, color, fw)
+    if thumb:
+        a = math.radians(angle0 - 80)
+        p0 = (int(cx + 0.7 * R * math.cos(a)), int(cy + 0.7 * R * math.sin(a)))
+        p1 = (int(cx + 2.3 * R * math.cos(a)), int(cy + 2.3 * R * math.sin(a)))
+        cv2.line(img, p0, p1, color, fw + 2)
+    return img
+
+
+def mask_with(n, **kw):
+    return draw_hand(np.zeros((480, 640), np.uint8), n, **kw)
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 4])
+def test_count_fanned_fingers(n):
+    hand = analyse_mask(mask_with(n))
+    assert hand is not None
+    assert hand.extended_fingers == n
+    assert len(hand.fingertips) == n
+    # fingers point up, the wrist is below
+    assert hand.direction[1] < -0.8
+
+
+def test_five_with_thumb_and_handedness():
+    hand = analyse_mask(mask_with(4, thumb=True))
+    assert hand.extended_fingers == 5
+    assert hand.thumb_index is not None and hand.fingertip_names[hand.thumb_index] == "thumb"
+    # thumb on the image left with the fingers up and the palm towards the camera: a right hand
+    assert hand.fingertips[hand.thumb_index][0] < hand.palm_center[0]
+    assert hand.handedness == "right"
+    mirrored = analyse_mask(cv2.flip(mask_with(4, thumb=True), 1))
+    assert mirrored.handedness == "left"
+
+
+def test_fingers_held_together_count_by_width():
+    hand = analyse_mask(mask_with(4, together=True))
+    assert hand.extended_fingers >= 4
+    det = HandDetector()
+    hands = det.hands_from_mask(mask_with(4, together=True))
+    assert hands and hands[0].posture == "open"
+
+
+def test_postures_from_masks():
+    det = HandDetector()
+    assert det.hands_from_mask(mask_with(0))[0].posture == "grab"
+    assert det.hands_from_mask(mask_with(1))[0].posture == "point"
+    assert det.hands_from_mask(mask_with(4, thumb=True))[0].posture == "open"
+    assert det.hands_from_mask(mask_with(2))[0].posture == "other"
+
+
+def test_forearm_is_cut_and_palm_stays_on_the_palm():
+    m = np.zeros((600, 800), np.uint8)
+    draw_hand(m, 3, cx=300, cy=200, R=40, arm=False)
+    # a long, wide forearm (as wide as the palm near the camera) to the bottom-right corner
+    cv2.line(m, (300, 200), (790, 599), 255, 95)
+    hand = analyse_mask(m)
+    assert hand.extended_fingers == 3
+    assert math.hypot(hand.palm_center[0] - 300, hand.palm_center[1] - 200) < 30
+    assert hand.direction[1] < 0  # towards the fingers, away from the arm
+
+
+def test_hand_cut_by_top_border_still_counts():
+    m = np.zeros((400, 400), np.uint8)
+    draw_hand(m, 3, cx=200, cy=150, R=40)
+    m[:60] = 0  # finger tips leave the picture
+    hand = analyse_mask(m)
+    assert hand is not None and hand.direction[1] < 0
+
+
+def test_to_json_contract():
+    hands = HandDetector().hands_from_mask(mask_with(4, thumb=True))
+    j = hands[0].to_json()
+    for key, typ in [("posture", str), ("extended_fingers", int), ("confidence", float), ("bbox", list),
+                     ("palm_center", list), ("palm_radius", float), ("fingertips", list), ("handedness", str)]:
+        assert isinstance(j[key], typ), key
+    assert j["posture"] in ("open", "point", "grab", "other")
+    assert j["handedness"] in ("left", "right", "unknown")
+    assert len(j["bbox"]) == 4 and len(j["palm_center"]) == 2
+    assert all(len(t) == 2 for t in j["fingertips"])
+    assert 0.0 <= j["confidence"] <= 1.0
+
+
+def skin_scene(n=4, size=(480, 640), thumb=True, **kw):
+    img = np.full(size + (3,), (200, 200, 205), np.uint8)  # light grey wall
+    m = draw_hand(np.zeros(size, np.uint8), n, thumb=thumb, **kw)
+    img[m > 0] = SKIN_BGR
+    return img
+
+
+def test_detect_on_drawn_colour_scene_and_mask_size():
+    det = HandDetector()
+    img = skin_scene(4)
+    hands = det.detect(img)
+    assert len(hands) == 1
+    assert hands[0].posture == "open"
+    seg = det.segment(img)
+    assert seg.shape == img.shape[:2] and seg.dtype == np.uint8 and set(np.unique(seg)) <= {0, 255}
+    hm = hand_mask(hands, (img.shape[1], img.shape[0]))
+    assert hm.shape == img.shape[:2] and hm[300, 320] == 255 and hm[10, 10] == 0
+
+
+@pytest.mark.parametrize("name", ["empty", "black", "white", "all_skin", "tiny", "gray", "16bit", "4k", "bgra",
+                                  "float"])
+def test_robust_to_odd_images(name):
+    det = HandDetector()
+    img = {
+        "empty": np.zeros((0, 0, 3), np.uint8),
+        "black": np.zeros((480, 640, 3), np.uint8),
+        "white": np.full((480, 640, 3), 255, np.uint8),
+        "all_skin": np.full((480, 640, 3), SKIN_BGR, np.uint8),
+        "tiny": skin_scene(2, size=(24, 30), R=3, cx=15, cy=12),
+        "gray": cv2.cvtColor(skin_scene(4), cv2.COLOR_BGR2GRAY),
+        "16bit": skin_scene(4).astype(np.uint16) * 257,
+        "4k": skin_scene(4, size=(2160, 3840), cx=1900, cy=1200, R=180),
+        "bgra": cv2.cvtColor(skin_scene(4), cv2.COLOR_BGR2BGRA),
+        "float": skin_scene(4).astype(np.float32) / 255.0,
+    }[name]
+    hands = det.detect(img)
+    assert isinstance(hands, list) and len(hands) <= 2
+    seg = det.segment(img)
+    assert seg.shape == img.shape[:2]
+    if name in ("black", "white", "all_skin", "empty", "gray"):
+        assert hands == []  # no colour, or nothing hand-shaped: nothing reported
+    if name in ("16bit", "4k", "bgra", "float"):
+        assert len(hands) == 1 and hands[0].extended_fingers == 5
+        x, y, w, h = hands[0].bbox
+        assert x + w <= img.shape[1] and y + h <= img.shape[0]
+
+
+def test_two_touching_hands_and_border_cut():
+    img = np.full((480, 640, 3), (200, 200, 205), np.uint8)
+    m = np.zeros((480, 640), np.uint8)
+    draw_hand(m, 4, cx=220, cy=300, R=40, thumb=True)
+    draw_hand(m, 1, cx=330, cy=300, R=40)  # palms touch
+    img[m > 0] = SKIN_BGR
+    hands = HandDetector().detect(img)
+    assert 1 <= len(hands) <= 2
+    m2 = np.zeros((480, 640), np.uint8)
+    draw_hand(m2, 3, cx=20, cy=300, R=45)  # half outside the left border
+    img2 = np.full((480, 640, 3), (200, 200, 205), np.uint8)
+    img2[m2 > 0] = SKIN_BGR
+    HandDetector().detect(img2)  # no exception
+
+
+def test_skin_model_adapts_to_a_person():
+    model = SkinModel()
+    img = np.full((60, 80, 3), (90, 140, 200), np.uint8)
+    from blender_handar.perception.skin import shifted_ycc
+    before = model.probability(img).mean()
+    assert model.learn_person(shifted_ycc(img), np.full((60, 80), 255, np.uint8))
+    after = model.probability(img).mean()
+    assert after > before
+    model.reset()
+    assert model.person is None
+
+
+# --- accuracy on real data (numbers measured by tools/bench_perception.py; thresholds = achieved levels) -------
+
+def _bench():
+    sys.path.insert(0, str(ROOT / "tools"))
+    import bench_perception
+    return bench_perception
+
+
+def test_real_photos_accuracy_and_no_faces():
+    r = _bench().eval_real()
+    assert r["count_acc"] >= 0.79, r["count_acc"]      # target 0.90: gap reported in docs/perception.md
+    assert r["posture_acc"] >= 0.83, r["posture_acc"]  # target 0.95
+    assert r["largest_ok"] >= 19
+    assert r["fp"] <= 3
+
+
+def test_silhouettes_accuracy_subset():
+    r = _bench().eval_sil(step=10)
+    assert r["acc"] >= 0.72, r["acc"]  # target 0.90: gap reported in docs/perception.md
