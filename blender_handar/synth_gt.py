@@ -407,3 +407,46 @@ def orthonormal(R: np.ndarray) -> np.ndarray:
 
 def r6(x, nd=6):
     return np.round(np.asarray(x, np.float64), nd).tolist()
+
+
+# ------------------------------------------------------------------------------------------------ skin colours
+def _srgb_lum(c) -> float:
+    c = np.asarray(c, np.float64)
+    return float(0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+
+
+def palm_colour(skin_srgb) -> np.ndarray:
+    """The lighter, pinker colour of palms and inner forearms: much lighter than the back of the hand for dark
+    skin, slightly pinker for light skin (sRGB 0..1)."""
+    skin = np.asarray(skin_srgb, np.float64)
+    darkness = float(np.clip(1.0 - _srgb_lum(skin) / 0.82, 0.0, 1.0))
+    k = 0.12 + 0.38 * darkness
+    return skin + (np.array([0.90, 0.70, 0.62]) - skin) * k
+
+
+def nail_colour(skin_srgb) -> np.ndarray:
+    skin = np.asarray(skin_srgb, np.float64)
+    return skin + (np.array([0.95, 0.84, 0.84]) - skin) * 0.55
+
+
+def vertex_colours(verts_rest: np.ndarray, faces, mats, shape: HandShape, skin_srgb, sleeve_srgb,
+                   side: str = "right") -> np.ndarray:
+    """Per-vertex sRGB colours (N x 3, 0..1) for the hand mesh: back of the hand in the skin colour, palm side
+    (from the rest pose: in front of the palm's mid plane) blending to :func:`palm_colour`, nails and sleeve in
+    their own colours, plus a faint low-frequency mottling that is fixed per vertex."""
+    v = np.asarray(verts_rest, np.float64)
+    t = shape.palm_thickness * shape.size
+    u = (v[:, 2] + 0.5 * t) / (0.5 * t)
+    w = np.clip((u + 0.15) / 0.6, 0.0, 1.0)
+    w = w * w * (3 - 2 * w)
+    skin = np.asarray(skin_srgb, np.float64)
+    col = skin[None, :] * (1 - w[:, None]) + palm_colour(skin)[None, :] * w[:, None]
+    phase = np.sin(v[:, 0] * 173.0 + 1.3) * np.sin(v[:, 1] * 131.0 + 0.7) * np.sin(v[:, 2] * 211.0 + 2.1)
+    col *= (1.0 + 0.035 * phase)[:, None]
+    per_vertex_mat = np.zeros(len(v), np.int32)
+    for f, m in zip(faces, mats):
+        if m:
+            per_vertex_mat[list(f)] = m
+    col[per_vertex_mat == 1] = nail_colour(skin)
+    col[per_vertex_mat == 2] = np.asarray(sleeve_srgb, np.float64)
+    return np.clip(col, 0.0, 1.0)

@@ -303,3 +303,19 @@ def test_same_seed_same_session(static_sessions):
             ib = cv2.imread(str(b / view / f"{i:06d}.jpg")).astype(np.int16)
             assert np.abs(ia - ib).max() <= 2
             assert np.array_equal(_mask(a, view, i), _mask(b, view, i))
+
+
+def test_cycles_engine_renders_skin_where_the_mask_says(tmp_path):
+    out = tmp_path / "cycles"
+    r = _synth(out, "--preset", "static", "--frames", "1", "--size", "96x72", "--engine", "cycles", "--samples", "2",
+               "--skin", "1", "--background", "plain", "--face", "no", "--sleeve", "no", "--noise", "0",
+               "--image-format", "png")
+    assert r.returncode == 0, r.stderr[-2000:]
+    img = cv2.imread(str(out / "left" / "000000.png")).astype(np.float64)
+    m = _mask(out, "left", 0)
+    hand = cv2.erode((m == 1).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    bg = cv2.dilate((m > 0).astype(np.uint8), np.ones((5, 5), np.uint8)) == 0
+    assert hand.sum() > 200 and bg.sum() > 500
+    skin = img[hand].mean(axis=0)  # BGR
+    assert 40 < skin.mean() < 250 and skin[2] > skin[0]  # lit, not blown out, reddish like skin
+    assert np.abs(skin - img[bg].mean(axis=0)).max() > 10  # the hand is where the mask says it is

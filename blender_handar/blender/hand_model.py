@@ -11,7 +11,12 @@ def srgb_to_linear(c):
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def make_material(name: str, srgb, roughness: float = 0.5, subsurface: float = 0.0):
+COLOR_ATTRIBUTE = "handar_color"
+
+
+def make_material(name: str, srgb, roughness: float = 0.5, subsurface: float = 0.0, vertex_color: bool = False):
+    """A material; with ``vertex_color`` its base colour comes from the mesh's per-vertex colour attribute (Cycles
+    and Eevee; Workbench shows that attribute with shading colour type VERTEX)."""
     import bpy
 
     mat = bpy.data.materials.new(name)
@@ -28,6 +33,10 @@ def make_material(name: str, srgb, roughness: float = 0.5, subsurface: float = 0
         if bsdf is not None:
             bsdf.inputs["Base Color"].default_value = (*lin, 1.0)
             bsdf.inputs["Roughness"].default_value = roughness
+            if vertex_color:
+                attr = nt.nodes.new("ShaderNodeAttribute")
+                attr.attribute_name = COLOR_ATTRIBUTE
+                nt.links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
             if subsurface > 0 and "Subsurface Weight" in bsdf.inputs:
                 bsdf.inputs["Subsurface Weight"].default_value = subsurface
                 bsdf.inputs["Subsurface Radius"].default_value = (1.0, 0.35, 0.2)
@@ -63,6 +72,27 @@ def create_hand_object(name: str, verts: np.ndarray, faces, mats, materials, sub
         mod.levels = subdiv
         mod.render_levels = subdiv
     return ob
+
+
+def set_vertex_colors(ob, srgb_per_vertex: np.ndarray):
+    """Write per-vertex sRGB colours (N x 3 or a single RGB for all) into the mesh's colour attribute."""
+    me = ob.data
+    n = len(me.vertices)
+    c = np.asarray(srgb_per_vertex, np.float64)
+    if c.ndim == 1:
+        c = np.tile(c, (n, 1))
+    rgba = np.ones((n, 4), np.float32)
+    rgba[:, :3] = srgb_to_linear(c)
+    attr = me.color_attributes.get(COLOR_ATTRIBUTE)
+    if attr is None:
+        attr = me.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+        me.color_attributes.active_color = attr
+        try:
+            me.color_attributes.render_color_index = me.color_attributes.active_color_index
+        except AttributeError:
+            pass
+    attr.data.foreach_set("color", rgba.ravel())
+    me.update()
 
 
 def update_hand_object(ob, verts_world: np.ndarray):

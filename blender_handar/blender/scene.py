@@ -67,7 +67,7 @@ def set_workbench_beauty(scene, studio_light: str = "studio.sl", rotate_z: float
     except TypeError:
         pass
     sh.studiolight_rotate_z = rotate_z
-    sh.color_type = "MATERIAL"
+    sh.color_type = "VERTEX"
     sh.show_specular_highlight = True
     sh.show_cavity = cavity
     if cavity:
@@ -142,7 +142,8 @@ def add_lights(scene, rng: np.random.Generator, strength: float = 1.0):
         ob.rotation_euler = (p - target).to_track_quat("Z", "Y").to_euler()
 
 
-def add_face_distractor(scene, material_skin, material_dark, centre, scale: float = 1.0):
+def add_face_distractor(scene, material_skin, material_dark, centre, scale: float = 1.0, skin_srgb=(0.8, 0.6, 0.5),
+                        dark_srgb=(0.08, 0.06, 0.05)):
     """A face-like skin-coloured ellipsoid with dark eye spots, a brow line and a mouth, facing the camera."""
     import bpy
     from mathutils import Matrix
@@ -162,7 +163,7 @@ def add_face_distractor(scene, material_skin, material_dark, centre, scale: floa
                           ("brow_l", (-0.03, -0.038, -0.072), (0.017, 0.003, 0.004)),
                           ("brow_r", (0.03, -0.038, -0.072), (0.017, 0.003, 0.004)),
                           ("mouth", (0.0, 0.05, -0.07), (0.022, 0.005, 0.006)),
-                          ("hair", (0.0, -0.075, 0.005), (0.08, 0.045, 0.08))):
+                          ("hair", (0.0, -0.062, 0.03), (0.079, 0.052, 0.072))):
         me = bpy.data.meshes.new(name)
         _uv_sphere(me, 16, 10)
         ob = bpy.data.objects.new(name, me)
@@ -171,9 +172,12 @@ def add_face_distractor(scene, material_skin, material_dark, centre, scale: floa
         ob.matrix_world = Matrix.Translation(pos.tolist()) @ Matrix.Diagonal((*(np.asarray(sz) * scale), 1.0))
         scene.collection.objects.link(ob)
         obs.append(ob)
+    from .hand_model import set_vertex_colors
+
     for ob in obs:
         for p in ob.data.polygons:
             p.use_smooth = True
+        set_vertex_colors(ob, np.asarray(skin_srgb if ob is head else dark_srgb, np.float64))
     return obs
 
 

@@ -74,25 +74,35 @@ class Renderer:
         self.cam_left = S.add_camera(self.scene, "cam_left", self.Kc, self.canvas, np.eye(4))
         self.cam_right = S.add_camera(self.scene, "cam_right", self.Kc, self.canvas, G.make_pose(self.cal.R, T))
         self.materials = {}
+        self._colour_args, self._skin_now = {}, {}
         self.hands = {}
         self.shapes = {}
         sides = sorted({h.side for f in plan.frames for h in f.hands})
         for side in sides:
             first = next(h for f in plan.frames for h in f.hands if h.side == side)
-            skin = H.make_material(f"skin_{side}", np.array(SP.SKIN_TONES[first.skin][1]) / 255.0, 0.55, 0.25)
-            nail = H.make_material(f"nail_{side}", (0.93, 0.80, 0.78), 0.3)
-            sleeve = H.make_material(f"sleeve_{side}", rng.uniform(0.05, 0.6, 3), 0.8)
+            skin_rgb = np.array(SP.SKIN_TONES[first.skin][1]) / 255.0
+            sleeve_rgb = rng.uniform(0.05, 0.6, 3)
+            skin = H.make_material(f"skin_{side}", skin_rgb, 0.55, 0.25, vertex_color=True)
+            nail = H.make_material(f"nail_{side}", G.nail_colour(skin_rgb), 0.3, vertex_color=True)
+            sleeve = H.make_material(f"sleeve_{side}", sleeve_rgb, 0.8, vertex_color=True)
             self.materials[side] = (skin, nail, sleeve)
+            shape = G.HandShape(size=1.0)
+            rest, faces, mats = G.hand_mesh(P.angles("open_spread"), shape, "right", plan.sleeves[side])
+            if side == "left":
+                rest = G.mirror_points(rest)
             v, faces, mats = G.hand_mesh(first.angles, G.HandShape(size=first.size), side, plan.sleeves[side])
             ob = H.create_hand_object(f"hand_{side}", v, faces, mats, [skin, nail, sleeve], subdiv=o.subdiv)
             ob.color = ID_COLORS[side]
             self.hands[side] = ob
+            self._colour_args[side] = (rest, faces, mats, shape, sleeve_rgb)
+            self._skin_now[side] = None
         self.face_objs = []
         if plan.face is not None:
             skin_i = int(rng.integers(len(SP.SKIN_TONES))) if o.skin is None else o.skin
-            fs = H.make_material("face_skin", np.array(SP.SKIN_TONES[skin_i][1]) / 255.0, 0.6, 0.25)
-            dark = H.make_material("face_dark", (0.08, 0.06, 0.05), 0.6)
-            self.face_objs = S.add_face_distractor(self.scene, fs, dark, plan.face["center_m"], plan.face["scale"])
+            fs = H.make_material("face_skin", np.array(SP.SKIN_TONES[skin_i][1]) / 255.0, 0.6, 0.25, vertex_color=True)
+            dark = H.make_material("face_dark", (0.08, 0.06, 0.05), 0.6, vertex_color=True)
+            self.face_objs = S.add_face_distractor(self.scene, fs, dark, plan.face["center_m"], plan.face["scale"],
+                                                   np.array(SP.SKIN_TONES[skin_i][1]) / 255.0)
             for ob in self.face_objs:
                 ob.color = ID_COLORS["distractor"]
         self._bg_cache: dict = {}
@@ -126,7 +136,13 @@ class Renderer:
                 continue
             v, _, _ = G.hand_mesh(h.angles, G.HandShape(size=h.size), side, self.plan.sleeves[side])
             self.H.update_hand_object(ob, G.transform(h.camera_from_palm, v))
-            self.H.set_material_color(self.materials[side][0], np.array(SP.SKIN_TONES[h.skin][1]) / 255.0)
+            if self._skin_now[side] != h.skin:  # per-vertex colours: back of hand, lighter palm, nails, sleeve
+                skin_rgb = np.array(SP.SKIN_TONES[h.skin][1]) / 255.0
+                rest, faces, mats, shape, sleeve_rgb = self._colour_args[side]
+                self.H.set_vertex_colors(ob, G.vertex_colours(rest, faces, mats, shape, skin_rgb, sleeve_rgb))
+                for mat, c in zip(self.materials[side], (skin_rgb, G.nail_colour(skin_rgb), sleeve_rgb)):
+                    self.H.set_material_color(mat, c)
+                self._skin_now[side] = h.skin
         for ob in self.face_objs:
             ob.hide_render = not fp.face_visible
 
@@ -158,6 +174,7 @@ class Renderer:
             img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             labels = cv2.remap(labels, self._maps[0], self._maps[1], cv2.INTER_NEAREST,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        img = cv2.GaussianBlur(img, (0, 0), 0.55)  # lens softness: CG edges are sharper than a camera's
         if o.noise > 0:
             rng = np.random.default_rng([o.seed, frame, 0 if view == "left" else 1])
             img += rng.normal(0.0, o.noise, img.shape).astype(np.float32)
