@@ -103,10 +103,12 @@ class OneEuroQuaternion:
 
 @dataclasses.dataclass
 class PoseFilterParams:
-    # measured (tools/bench_tracking.py, docs/tracking.md): at rest these leave < 0.1 mm / 0.1 deg of jitter on the
-    # static session; the high betas open the filter as soon as the hand moves (demo: rotation error as unfiltered)
-    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 40.0, 1.0))
-    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.5, 10.0, 1.0))
+    # chosen on the synthetic sessions (tools/bench_tracking.py, docs/tracking.md): on `static` they leave
+    # ~0.2 mm / 0.2 deg RMS jitter (unfiltered ~0.9 mm / 1 deg), on `demo` they add ~50 ms of lag and keep the
+    # rotation error within 1 deg of the unfiltered one; position opens up fast with speed (high beta), rotation
+    # is held more firmly at rest (lower min_cutoff) because its per-frame noise is what shows on the palm
+    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.3, 40.0, 0.5))
+    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.2, 4.0, 0.5))
 
 
 class PoseFilter:

@@ -179,15 +179,15 @@ def _pts(hand, name) -> np.ndarray:
 
 def _row_extents(cnt, y0: float, y1: float, nbins: int):
     """Per row band between y0 and y1: (min x, max x) of the contour points in it (NaN where there are none)."""
-    out = np.full((nbins, 2), np.nan)
-    if len(cnt) == 0:
-        return out
-    b = np.floor((cnt[:, 1] - y0) / max(y1 - y0, 1e-9) * nbins).astype(int)
-    ok = (b >= 0) & (b < nbins)
-    for k in range(nbins):
-        sel = cnt[ok & (b == k), 0] if np.any(ok) else np.zeros(0)
-        if len(sel):
-            out[k] = sel.min(), sel.max()
+    lo = np.full(nbins, np.inf)
+    hi = np.full(nbins, -np.inf)
+    if len(cnt):
+        b = np.floor((cnt[:, 1] - y0) / max(y1 - y0, 1e-9) * nbins).astype(int)
+        ok = (b >= 0) & (b < nbins)
+        np.minimum.at(lo, b[ok], cnt[ok, 0])
+        np.maximum.at(hi, b[ok], cnt[ok, 0])
+    out = np.column_stack([lo, hi])
+    out[~np.isfinite(out)] = np.nan
     return out
 
 
@@ -449,13 +449,14 @@ def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radiu
 
 
 def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, radius: float, d0: float,
-                            settings: StereoSettings, center=None, direction=None, exclude=()):
+                            settings: StereoSettings, center=None, direction=None, exclude=(), disc=None):
     """Dense disparity samples (k, 3) along the hand's outline (a band around the rectified left contour): the
     silhouette edge against the background is the strongest texture a bare hand has, and for a flat open hand
-    the outline (palm sides and fingers) lies in one plane, the hand's mid-plane."""
+    the outline (palm sides and fingers) lies in one plane, the hand's mid-plane. With ``disc`` = (u, v, radius),
+    returns (outline samples, samples inside that disc) from the same sweep."""
     cnt = np.asarray(contour_rect, np.float64).reshape(-1, 2)
     if len(cnt) < 8:
-        return np.zeros((0, 3))
+        return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     s = float(np.clip(settings.dense_outline_px / max(radius, 1e-3), 0.05, 1.0))
     x0, y0 = np.floor(cnt.min(axis=0)).astype(int)
     x1, y1 = np.ceil(cnt.max(axis=0)).astype(int) + 1
@@ -463,7 +464,7 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
                    d0 + settings.dense_search_px, s, settings.dense_window, left_polygon=cnt,
                    erode_px=settings.outline_erode_px)
     if g is None:
-        return np.zeros((0, 3))
+        return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     gx, gy = g["x"], g["y"]
     inside = g["inside"].astype(np.uint8)
     band = max(1, int(settings.outline_band))
@@ -479,7 +480,13 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
         good &= along >= settings.outline_min_along * radius
     for (ex, ey, er) in exclude:  # e.g. the thumb: out of the palm plane
         good &= (gx - ex) ** 2 + (gy - ey) ** 2 > er ** 2
-    return np.column_stack([gx[good], gy[good], g["d"][good]])
+    out = np.column_stack([gx[good], gy[good], g["d"][good]])
+    if disc is None:
+        return out
+    u, v, rd = disc
+    ind = (inside > 0) & ((gx - u) ** 2 + (gy - v) ** 2 <= rd * rd) & g["inner"] & \
+        (g["peak"] >= settings.dense_min_zncc) & (g["texture"] >= settings.dense_min_texture) & (g["support"] > 0.99)
+    return out, np.column_stack([gx[ind], gy[ind], g["d"][ind]])
 
 
 def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None):
@@ -573,14 +580,18 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     inliers = 0
     if dense and left_img is not None and right_img is not None:
         n_outline = 0
-        if settings.plane_source in ("outline", "both"):
-            cnt = rig.rectify_points("left", _pts(hl, "contour"))
+        cnt = rig.rectify_points("left", _pts(hl, "contour"))
+        if settings.plane_source in ("outline", "both") and len(cnt) >= 8:
             direction, exclude = _hand_axis(rig, hl, pl, scale_r)
-            samples = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, center=pl,
-                                              direction=direction, exclude=exclude)
+            disc = (pl[0], pl[1], settings.palm_sample_fraction * scale_r) if settings.plane_source == "both" \
+                else None
+            out = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, center=pl,
+                                          direction=direction, exclude=exclude, disc=disc)
+            samples, palm = out if disc is not None else (out, np.zeros((0, 3)))
             n_outline = len(samples)
-        if settings.plane_source in ("palm", "both"):
-            samples = np.vstack([samples, dense_palm_disparity(rig, left_img, right_img, pl, scale_r, d0, settings)])
+            samples = np.vstack([samples, palm])
+        elif settings.plane_source in ("palm", "both"):
+            samples = dense_palm_disparity(rig, left_img, right_img, pl, scale_r, d0, settings)
         outline_share = 0.0
         if len(samples) >= settings.min_plane_points:
             fit = fit_disparity_plane(samples, settings.plane_ransac_px)

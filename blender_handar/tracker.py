@@ -120,6 +120,7 @@ class _Track:
         self.image_x = 0.0
         self.posture = "other"
         self.was_anchor = False
+        self.last_open = -1e9
 
 
 def _order_fingertips(hand, tips3):
@@ -264,9 +265,11 @@ class Tracker:
         # identities: greedy nearest neighbour in 3D
         pairs = []
         for ti, tr in enumerate(self.tracks):
+            # a track unseen for a while may have moved further: re-acquire it within a wider gate
+            gate = st.match_gate_m * (1.0 if t - tr.last_seen <= 1.5 / 30.0 else 2.0)
             for mi, m in enumerate(meas):
                 d = float(np.linalg.norm(m.center - tr.position))
-                if d <= st.match_gate_m:
+                if d <= gate:
                     pairs.append((d, ti, mi))
         pairs.sort()
         used_t, used_m, assign = set(), set(), {}
@@ -305,12 +308,22 @@ class Tracker:
             if cands:
                 anchor = min(cands, key=self._anchor_preference)
                 anchor.role = "anchor"
+                anchor.last_open = t
         out = []
         for tr in list(self.tracks):
             age = t - tr.last_seen
             m = seen.get(id(tr))
-            if m is not None:
+            if (m is not None and tr.role == "anchor" and m.hand.posture != "open" and tr.last is not None
+                    and tr.last.camera_from_palm is not None and t - tr.last_open <= st.hold_s):
+                # the anchor seen but not open (partly hidden, or closing): its palm pose from this view is not
+                # reliable; hold the last open pose briefly
+                res = dataclasses.replace(tr.last, state="held", raw_camera_from_palm=None, posture=tr.posture,
+                                          extended_fingers=int(m.hand.extended_fingers),
+                                          palm_center_px=list(m.palm_center_px))
+            elif m is not None:
                 res = self._result(tr, m, t)
+                if m.hand.posture == "open" and m.pose is not None:
+                    tr.last_open = t
             elif age <= st.hold_s and tr.last is not None:
                 res = dataclasses.replace(tr.last, state="held", role=tr.role, raw_camera_from_palm=None)
             elif age <= st.forget_s and tr.last is not None:

@@ -41,9 +41,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--hold", type=float, default=0.25, metavar="S",
                         help="hold a lost hand's last pose this long before reporting it lost (default 0.25 s)")
     parser.add_argument("--min-cutoff", type=float, metavar="HZ", help="One Euro min_cutoff for position and "
-                        "rotation (default 0.5 Hz)")
+                        "rotation (default 0.3 Hz position, 0.2 Hz rotation)")
     parser.add_argument("--beta", type=float, metavar="B", help="One Euro beta for position (s/m; rotation gets "
-                        "B/4 s/rad; default 40)")
+                        "B/10 s/rad; default 40)")
     parser.add_argument("--no-smoothing", action="store_true", help="report the raw per-frame pose")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -80,7 +80,7 @@ def run(args) -> int:
         if args.beta < 0:
             raise HandARError("--beta must not be negative")
         settings.filter.position.beta = float(args.beta)
-        settings.filter.rotation.beta = float(args.beta) / 4.0
+        settings.filter.rotation.beta = float(args.beta) / 10.0
     tracker = Tracker(calib, settings, rectified_input=args.rectified, independent=args.independent)
     outs = []
     targets = []
