@@ -56,7 +56,7 @@ class HandShape:
 
     size: float = 1.0
     palm_width: float = 0.085
-    palm_thickness: float = 0.027
+    palm_thickness: float = 0.029
     palm_top: float = 0.060        # palm body top edge (y), just past the knuckles
     palm_bottom: float = -0.050    # palm body bottom edge (y), the wrist crease
 
@@ -265,8 +265,8 @@ def _forearm(mb: MeshBuilder, shape: HandShape, sleeve: bool, mat_skin: int = 0,
     zc = -0.5 * shape.palm_thickness * s
     th = np.linspace(0, 2 * np.pi, ARM_RING, endpoint=False)
     ys = np.array([-0.020, -0.045, -0.065, -0.095, -0.14, -0.19, -0.02 - length]) * s
-    rx = np.array([0.030, 0.0285, 0.029, 0.031, 0.0335, 0.035, 0.034]) * s
-    rz = np.array([0.0135, 0.0165, 0.0185, 0.021, 0.024, 0.026, 0.025]) * s
+    rx = np.array([0.029, 0.029, 0.0285, 0.030, 0.0325, 0.034, 0.034]) * s
+    rz = np.array([0.0130, 0.0140, 0.0160, 0.0190, 0.022, 0.024, 0.024]) * s
     starts = []
     for y, ax, az in zip(ys, rx, rz):
         ring = np.stack([ax * np.cos(th), np.full_like(th, y), zc + az * np.sin(th)], axis=1)
