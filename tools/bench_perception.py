@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import glob
 import json
+import math
 import os
 import statistics
 import sys
@@ -186,39 +187,72 @@ def print_sil(r) -> None:
 
 
 def eval_synth(root: str) -> dict | None:
+    """Synthetic sessions (``handar synth``): every ``ground_truth.jsonl`` under ``root``; the left camera's image
+    ``left/NNNNNN.jpg`` and, separately, its exact hand masks ``masks/left/NNNNNN.png`` (labels 1, 2 = hands)."""
     files = sorted(glob.glob(os.path.join(root, "**", "ground_truth.jsonl"), recursive=True))
     if not files:
         return None
     from blender_handar.fileio import read_jsonl
-    counts, postures, tips_err = [], [], []
+    rows = []
     for gt_path in files:
         base = Path(gt_path).parent
         for rec in read_jsonl(gt_path):
-            for key in ("left", "right", "image", "left_image"):
-                img_rel = rec.get(key) if isinstance(rec.get(key), str) else None
-                if img_rel:
-                    break
-            if not img_rel or not rec.get("hands"):
-                continue
-            img = cv2.imread(str(base / img_rel))
+            fr = int(rec.get("frame", 0))
+            img = cv2.imread(str(base / "left" / f"{fr:06d}.jpg"))
+            if img is None:
+                img = cv2.imread(str(base / "left" / f"{fr:06d}.png"))
             if img is None:
                 continue
-            det = HandDetector()
-            hands = det.detect(img)
-            for gt in rec["hands"]:
-                if "palm_center_px" not in gt:
+            lab = cv2.imread(str(base / "masks" / "left" / f"{fr:06d}.png"), cv2.IMREAD_UNCHANGED)
+            hands = HandDetector().detect(img)
+            for gt in rec.get("hands", []):
+                pc = gt.get("palm_center_px", {})
+                pc = pc.get("left") if isinstance(pc, dict) else pc
+                if pc is None or not gt.get("palm_center_visible", {}).get("left", True):
                     continue
-                pc = gt["palm_center_px"]
-                pc = pc.get("left", pc) if isinstance(pc, dict) else pc
-                best = min(hands, key=lambda h: np.hypot(h.palm_center[0] - pc[0], h.palm_center[1] - pc[1]),
+                best = min(hands, key=lambda h: math.hypot(h.palm_center[0] - pc[0], h.palm_center[1] - pc[1]),
                            default=None)
-                counts.append((gt.get("extended_fingers"), best.extended_fingers if best else -1))
-                postures.append((gt.get("posture"), best.posture if best else "none"))
-    if not counts:
+                if best is not None and math.hypot(best.palm_center[0] - pc[0], best.palm_center[1] - pc[1]) > \
+                        2.5 * best.palm_radius:
+                    best = None
+                mhand = None
+                if lab is not None:
+                    lid = 1 if gt.get("side") == "left" else 2
+                    mh = HandDetector().hands_from_mask(((lab == lid) * 255).astype(np.uint8))
+                    mhand = mh[0] if mh else None
+                rows.append({"session": base.name, "frame": fr, "key": gt.get("posture_key", gt.get("posture")),
+                             "posture": gt.get("posture"), "count": gt.get("extended_fingers"),
+                             "got": best.extended_fingers if best else -1, "got_posture": best.posture if best else "none",
+                             "mask_got": mhand.extended_fingers if mhand else -1,
+                             "mask_posture": mhand.posture if mhand else "none",
+                             "palm_err": math.hypot(best.palm_center[0] - pc[0], best.palm_center[1] - pc[1])
+                             if best else None, "fp": max(0, len(hands) - len(rec.get("hands", [])))})
+    if not rows:
         return None
-    return {"count_acc": np.mean([a == b for a, b in counts]), "n": len(counts),
-            "posture_acc": np.mean([a == b for a, b in postures if a in ("open", "point", "grab")] or [0]),
-            "counts": counts, "postures": postures}
+    three = [r for r in rows if r["posture"] in ("open", "point", "grab")]
+    return {"n": len(rows), "rows": rows,
+            "count_acc": float(np.mean([r["got"] == r["count"] for r in rows])),
+            "posture_acc": float(np.mean([r["got_posture"] == r["posture"] for r in three])) if three else 0.0,
+            "mask_count_acc": float(np.mean([r["mask_got"] == r["count"] for r in rows])),
+            "mask_posture_acc": float(np.mean([r["mask_posture"] == r["posture"] for r in three])) if three else 0.0,
+            "n_three": len(three), "fp": sum(r["fp"] for r in rows),
+            "palm_err_med": float(np.median([r["palm_err"] for r in rows if r["palm_err"] is not None] or [float("nan")]))}
+
+
+def print_synth(r) -> None:
+    print(f"\n## Synthetic sessions ({r['n']} hands)\n")
+    print(table(["input", "finger count", f"open/point/grab ({r['n_three']})", "false hands", "palm centre err (px, median)"],
+                [["rendered image (segmentation + features)", f"{100 * r['count_acc']:.1f} %",
+                  f"{100 * r['posture_acc']:.1f} %", r["fp"], f"{r['palm_err_med']:.1f}"],
+                 ["exact render mask (features only)", f"{100 * r['mask_count_acc']:.1f} %",
+                  f"{100 * r['mask_posture_acc']:.1f} %", "-", "-"]]))
+    keys = sorted({x["key"] for x in r["rows"]})
+    print()
+    print(table(["posture key", "hands", "count ok (image)", "count ok (mask)", "predicted counts (image)"],
+                [[k, sum(x["key"] == k for x in r["rows"]),
+                  sum(x["key"] == k and x["got"] == x["count"] for x in r["rows"]),
+                  sum(x["key"] == k and x["mask_got"] == x["count"] for x in r["rows"]),
+                  " ".join(str(x["got"]) for x in r["rows"] if x["key"] == k)] for k in keys]))
 
 
 def bench_speed(n_repeat: int = 5) -> dict:
@@ -277,14 +311,11 @@ def main(argv=None) -> int:
         summary["silhouettes"] = {"acc": r["acc"], "n": r["n"]}
     if "synth" in only:
         r = eval_synth(a.synth_root)
-        print("\n## Synthetic sessions\n")
         if r is None:
-            print(f"no ground_truth.jsonl under {a.synth_root}")
+            print(f"\n## Synthetic sessions\n\nno ground_truth.jsonl under {a.synth_root}")
         else:
-            print(table(["hands", "finger count", "open/point/grab"],
-                        [[r["n"], f"{100 * r['count_acc']:.1f} %", f"{100 * r['posture_acc']:.1f} %"]]))
-            summary["synthetic"] = {"count_acc": float(r["count_acc"]), "posture_acc": float(r["posture_acc"]),
-                                    "n": r["n"]}
+            print_synth(r)
+            summary["synthetic"] = {k: v for k, v in r.items() if k != "rows"}
     if "speed" in only:
         sp = bench_speed()
         print("\n## Speed (640x480, cv2.setNumThreads(1), 24 photos x 5)\n")

@@ -188,6 +188,7 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
     for q_, l_, _ in arcs:
         n_arcs[q_, l_] += 1
     solid = n_arcs.max(axis=0) <= 1
+    mid = min(1, len(radii) - 1)
     for qi in range(len(radii)):
         cnt = np.zeros(k, int)
         for q_, l_, w_ in arcs:
@@ -195,9 +196,11 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
                 continue
             if w_ < SINGLE_MAX * fw_est:
                 cnt[l_] += 1
+            elif solid[l_]:
+                # a solid block: measure it away from the knuckles (curled fingers bulge near the palm)
+                cnt[l_] += int(np.clip(round(w_ / min(fw_est, GROUP_WIDTH * r)), 2, 4)) if qi >= mid else 1
             else:
-                unit = min(fw_est, GROUP_WIDTH * r) if solid[l_] else fw_est
-                cnt[l_] += int(np.clip(round(w_ / unit), 2, 4))
+                cnt[l_] += int(np.clip(round(w_ / fw_est), 2, 4))
         best = np.maximum(best, cnt)
     return best
 
