@@ -30,6 +30,7 @@ class StereoSettings:
     tip_depth_window_m: float = 0.12  # a fingertip's depth must be this close to the palm's
     dense_palm_px: float = 14.0     # dense palm disparity: working resolution, in pixels across the palm radius
     dense_window: int = 7           # ZNCC window (pixels at dense_scale), odd
+    dense_residual_px: float = 0.0  # >0: warp the right view by a prior plane from the outlines, search +- this
     dense_search_px: float = 14.0   # +- disparity search around the palm centres' disparity (full-res px)
     dense_min_zncc: float = 0.85
     dense_min_texture: float = 4.0  # grey-level standard deviation in a window below which a pixel is not used
@@ -191,6 +192,27 @@ def _row_extents(cnt, y0: float, y1: float, nbins: int):
     return out
 
 
+def outline_prior_plane(cl, cr, nbins: int = 24, threshold_px: float = 2.5):
+    """A coarse disparity plane (a, b, c) of a hand from its two rectified outlines (the row extremes' shifts at
+    their left-view positions), or None."""
+    if len(cl) < 8 or len(cr) < 8:
+        return None
+    lo, hi = max(cl[:, 1].min(), cr[:, 1].min()), min(cl[:, 1].max(), cr[:, 1].max())
+    if hi - lo < 8:
+        return None
+    el, er = _row_extents(cl, lo, hi, nbins), _row_extents(cr, lo, hi, nbins)
+    v = lo + (np.arange(nbins) + 0.5) * (hi - lo) / nbins
+    pts = np.column_stack([np.concatenate([el[:, 0], el[:, 1]]), np.concatenate([v, v]),
+                           np.concatenate([el[:, 0] - er[:, 0], el[:, 1] - er[:, 1]])])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 8:
+        return None
+    fit = fit_disparity_plane(pts, threshold_px)
+    if fit is None or fit[1].sum() < 6:
+        return None
+    return fit[0]
+
+
 def outline_disparity(cl, cr, nbins: int = 24):
     """Robust disparity of a hand from its two rectified outlines: the median over row bands of the shifts of the
     outline's left and right extremes (palm centres from a distance transform need not be the same physical point,
@@ -310,7 +332,7 @@ def _gray(img):
 
 
 def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: float, s: float, win: int,
-               left_polygon=None, erode_px: int = 1):
+               left_polygon=None, erode_px: int = 1, prior=None):
     """ZNCC plane sweep between the rectified left region ``box`` = (x0, y0, x1, y1) (full-res rectified pixels)
     and the right view, for disparities d_lo..d_hi, at scale ``s`` (both views resized alike) with a ``win``
     square window. Only these regions are resampled. Returns a dict of grids over the valid window centres:
@@ -319,7 +341,9 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     ``s``; or None when the region is too small. With ``left_polygon`` (the hand's rectified left contour, full-res
     pixels) the correlation is computed over the polygon's pixels only (segmentation-aware matching: a window on
     the hand's edge ignores the background behind it, which has another disparity); ``inside`` is then returned
-    too."""
+    too. With ``prior`` = (a, b, c), a disparity plane d = a u + b v + c, the right region is first warped by it
+    (an affine map, since a plane's disparity is affine in a rectified pair) and d_lo..d_hi is the search around
+    it: a tilted hand then needs a few disparities, not its whole depth range."""
     win = int(win) | 1
     half = win // 2
     x0, y0, x1, y1 = box
@@ -328,11 +352,30 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     if L is None or min(L.shape[:2]) * s < win + 2:
         return None
     ly1 = ly0 + L.shape[0]
-    rx0 = int(math.floor(lx0 - d_hi)) - pad
-    rx1 = int(math.ceil(lx0 + L.shape[1] - d_lo)) + pad
-    R, (rxa, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
-    if R is None or R.shape[0] != L.shape[0]:
-        return None
+    if prior is None:
+        rx0 = int(math.floor(lx0 - d_hi)) - pad
+        rx1 = int(math.ceil(lx0 + L.shape[1] - d_lo)) + pad
+        R, (rxa, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
+        if R is None or R.shape[0] != L.shape[0]:
+            return None
+    else:
+        # virtual right image W(x, y) = Right(x - prior(x, y), y) over x in [lx0 - ext, lx1 + ext)
+        pa, pb, pc = (float(v) for v in prior)
+        ext = int(math.ceil(max(abs(d_lo), abs(d_hi)))) + pad
+        wx0, wx1 = lx0 - ext, lx0 + L.shape[1] + ext
+        corners = [(x, y) for x in (wx0, wx1) for y in (ly0, ly1)]
+        dp = [pa * x + pb * y + pc for x, y in corners]
+        rx0 = int(math.floor(wx0 - max(dp))) - 2
+        rx1 = int(math.ceil(wx1 - min(dp))) + 2
+        Rr, (rxr, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
+        if Rr is None or Rr.shape[0] != L.shape[0]:
+            return None
+        # x_src = x - (a x + b y + c) = (1 - a) x - b y - c, in Rr's columns: minus rxr; rows: y - ly0
+        M = np.array([[1.0 - pa, -pb, (1.0 - pa) * wx0 - pb * ly0 - pc - rxr],
+                      [0.0, 1.0, 0.0]], np.float64)
+        R = cv2.warpAffine(_gray(Rr), M, (wx1 - wx0, ly1 - ly0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                           borderMode=cv2.BORDER_REPLICATE)
+        rxa = wx0
     Lg = _gray(L)
     Rg = _gray(R)
     if s < 1.0:
@@ -425,7 +468,10 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     xl = lx0 + (cl + 0.5) / sx_l - 0.5
     xr = rxa + (cl + smin + m_sub + 0.5) / sx_r - 0.5
     yl = ly0 + (rows + 0.5) / s - 0.5
-    return {"x": np.broadcast_to(xl, best.shape), "y": np.broadcast_to(yl, best.shape), "d": xl - xr,
+    d_out = xl - xr
+    if prior is not None:  # xr is a virtual right coordinate: the real one is xr - prior(xr, y)
+        d_out = d_out + prior[0] * xr + prior[1] * yl + prior[2]
+    return {"x": np.broadcast_to(xl, best.shape), "y": np.broadcast_to(yl, best.shape), "d": d_out,
             "peak": peak, "inner": inner, "texture": np.sqrt(varL / N), "s": s, "inside": inside,
             "support": N / float(win * win)}
 
@@ -449,7 +495,8 @@ def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radiu
 
 
 def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, radius: float, d0: float,
-                            settings: StereoSettings, center=None, direction=None, exclude=(), disc=None):
+                            settings: StereoSettings, center=None, direction=None, exclude=(), disc=None,
+                            prior=None):
     """Dense disparity samples (k, 3) along the hand's outline (a band around the rectified left contour): the
     silhouette edge against the background is the strongest texture a bare hand has, and for a flat open hand
     the outline (palm sides and fingers) lies in one plane, the hand's mid-plane. With ``disc`` = (u, v, radius),
@@ -460,9 +507,12 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
     s = float(np.clip(settings.dense_outline_px / max(radius, 1e-3), 0.05, 1.0))
     x0, y0 = np.floor(cnt.min(axis=0)).astype(int)
     x1, y1 = np.ceil(cnt.max(axis=0)).astype(int) + 1
-    g = zncc_sweep(rig, left_img, right_img, (x0, y0, x1, y1), d0 - settings.dense_search_px,
-                   d0 + settings.dense_search_px, s, settings.dense_window, left_polygon=cnt,
-                   erode_px=settings.outline_erode_px)
+    if prior is not None:
+        lo, hi = -settings.dense_residual_px, settings.dense_residual_px
+    else:
+        lo, hi = d0 - settings.dense_search_px, d0 + settings.dense_search_px
+    g = zncc_sweep(rig, left_img, right_img, (x0, y0, x1, y1), lo, hi, s, settings.dense_window, left_polygon=cnt,
+                   erode_px=settings.outline_erode_px, prior=prior)
     if g is None:
         return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     gx, gy = g["x"], g["y"]
@@ -585,8 +635,14 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             direction, exclude = _hand_axis(rig, hl, pl, scale_r)
             disc = (pl[0], pl[1], settings.palm_sample_fraction * scale_r) if settings.plane_source == "both" \
                 else None
+            prior = None
+            if settings.dense_residual_px:
+                prior = outline_prior_plane(cnt, rig.rectify_points("right", _pts(hr, "contour")))
+                if prior is not None:  # sanity: the prior must agree with the hand's disparity at the palm
+                    if abs(prior[0] * pl[0] + prior[1] * pl[1] + prior[2] - d0) > settings.dense_search_px:
+                        prior = None
             out = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, center=pl,
-                                          direction=direction, exclude=exclude, disc=disc)
+                                          direction=direction, exclude=exclude, disc=disc, prior=prior)
             samples, palm = out if disc is not None else (out, np.zeros((0, 3)))
             n_outline = len(samples)
             samples = np.vstack([samples, palm])

@@ -151,8 +151,12 @@ class Tracker:
         if detector is None:
             from .perception import HandDetector
 
-            detector = (HandDetector(work_width=self.settings.detector_work_width),
-                        HandDetector(work_width=self.settings.detector_work_width))
+            # one person, one skin model: the left detector learns it (also from a face in view), the right one
+            # shares it; faces are looked for in the left view only (a face has no partner there to pair with)
+            left_det = HandDetector(work_width=self.settings.detector_work_width)
+            right_det = HandDetector(work_width=self.settings.detector_work_width, use_faces=False,
+                                     skin_model=left_det.skin)
+            detector = (left_det, right_det)
         elif not isinstance(detector, (tuple, list)):
             detector = (detector, detector)
         self.detectors = tuple(detector)

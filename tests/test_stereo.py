@@ -151,3 +151,24 @@ def test_dense_disparity_is_empty_on_a_textureless_region():
     rig = StereoRig(cal)
     flat = np.full((480, 640, 3), 128, np.uint8)
     assert len(dense_palm_disparity(rig, flat, flat, (320, 240), 40, 72, StereoSettings())) == 0
+
+
+def test_prior_plane_from_outlines_and_the_warped_sweep():
+    from blender_handar.stereo import outline_prior_plane
+
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    T = pose_matrix([0.0, 0.0, 0.45], 0, 45, 0)                     # strongly tilted: disparity varies a lot
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template())
+    hl, hr = truth_hands(cal, truth)
+    prior = outline_prior_plane(np.asarray(hl.contour, float), np.asarray(hr.contour, float))
+    assert prior is not None
+    # the prior plane's normal is already within a few degrees
+    _, n_prior = plane_from_disparity(rig, prior)
+    assert min(angle_deg(n_prior, truth["palm_normal"]), angle_deg(-n_prior, truth["palm_normal"])) < 6
+    pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
+    st = StereoSettings(dense_residual_px=4.0, outline_erode_px=1, **FLAT_HAND)
+    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, st)
+    n = sh.plane_normal
+    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 3.0
+    assert np.linalg.norm(sh.palm_center - truth["palm_center_m"]) < 0.004
