@@ -256,30 +256,32 @@ def print_synth(r) -> None:
 
 
 def bench_speed(n_repeat: int = 5) -> dict:
+    """Median wall-clock and CPU (process) time per call on the 24 photos resized to 640x480, one OpenCV thread.
+    The CPU time is the fairer number on a shared machine (other jobs inflate the wall clock)."""
     cv2.setNumThreads(1)
     from train_skin_model import read_labels
     imgs = [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
             for r in read_labels()]
-    out = {}
-    for label, faces in (("segmentation + features + posture", False), ("... + face detector every frame", True)):
-        det = HandDetector(use_faces=faces)
-        ts = []
+
+    def timed(fn, items):
+        wall, cpu = [], []
         for _ in range(n_repeat):
-            for im in imgs:
-                t = time.perf_counter()
-                det.detect(im)
-                ts.append((time.perf_counter() - t) * 1000)
-        out[label] = (statistics.median(ts), float(np.percentile(ts, 90)))
-    # mask-only path (what the stereo tracker calls after depth gating)
+            for it in items:
+                t0, c0 = time.perf_counter(), time.process_time()
+                fn(it)
+                wall.append((time.perf_counter() - t0) * 1000)
+                cpu.append((time.process_time() - c0) * 1000)
+        return statistics.median(wall), float(np.percentile(wall, 90)), statistics.median(cpu)
+
+    out = {}
     det = HandDetector(use_faces=False)
+    out["detect: segmentation + features + posture"] = timed(det.detect, imgs)
+    det = HandDetector(use_faces=True)  # a sequence: the face detector runs every face_interval-th frame
+    out[f"detect with face detector every {det.face_interval}th frame"] = timed(det.detect, imgs)
+    det = HandDetector(use_faces=False)
+    out["segment only (skin mask, full resolution)"] = timed(det.segment, imgs)
     masks = [det.segment(im) for im in imgs]
-    ts = []
-    for _ in range(n_repeat):
-        for m in masks:
-            t = time.perf_counter()
-            det.hands_from_mask(m)
-            ts.append((time.perf_counter() - t) * 1000)
-    out["hands_from_mask (features + posture)"] = (statistics.median(ts), float(np.percentile(ts, 90)))
+    out["hands_from_mask (features + posture)"] = timed(det.hands_from_mask, masks)
     return out
 
 
@@ -318,8 +320,10 @@ def main(argv=None) -> int:
             summary["synthetic"] = {k: v for k, v in r.items() if k != "rows"}
     if "speed" in only:
         sp = bench_speed()
-        print("\n## Speed (640x480, cv2.setNumThreads(1), 24 photos x 5)\n")
-        print(table(["stage", "median ms", "90th pct ms"], [[k, f"{v[0]:.2f}", f"{v[1]:.2f}"] for k, v in sp.items()]))
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(f"\n## Speed (640x480, cv2.setNumThreads(1), 24 photos x 5, load average {load:.1f} on {os.cpu_count()} cores)\n")
+        print(table(["stage", "median wall ms", "90th pct wall ms", "median CPU ms"],
+                    [[k, f"{v[0]:.2f}", f"{v[1]:.2f}", f"{v[2]:.2f}"] for k, v in sp.items()]))
         summary["speed_ms"] = {k: v[0] for k, v in sp.items()}
     if a.json:
         Path(a.json).write_text(json.dumps(summary, indent=2, default=float))

@@ -36,6 +36,8 @@ class HandDetector:
         self.min_area_frac = float(min_area_frac)
         self.blob_size = int(blob_size)
         self.low_ratio = float(low_ratio)
+        self.max_candidates = 4
+        self.min_relative_area = 0.12
         self._frame = 0
         self._gray = None
         self._faces_small: list = []
@@ -59,10 +61,16 @@ class HandDetector:
         k = self._factor(w)
         if k > 1:  # integer factors keep INTER_AREA on its fast path
             sw, sh = max(1, w // k), max(1, h // k)
-            small = cv2.resize(bgr[: sh * k, : sw * k], (sw, sh), interpolation=cv2.INTER_AREA)
+            small = cv2.resize(bgr[: sh * k, : sw * k], (sw, sh), interpolation=self._interp(k))
         else:
             small = bgr
         return bgr, small, 1.0 / k
+
+    @staticmethod
+    def _interp(k: int) -> int:
+        # bilinear is ~7x cheaper than INTER_AREA and good enough for colour at small factors; large factors
+        # (4K input) need the box filter so that thin fingers are averaged, not skipped
+        return cv2.INTER_LINEAR if k <= 3 else cv2.INTER_AREA
 
     def _factor(self, w: int) -> int:
         return max(1, int(math.ceil(w / float(self.work_width))))
@@ -78,7 +86,7 @@ class HandDetector:
         """(skin probability uint8 at work resolution, small BGR, scale, faces at work resolution)."""
         bgr, small, s = self._prepare(image)
         ycc = shifted_ycc(small)
-        faces = self._faces(small, single=True) if faces_small is None else faces_small
+        faces = self._faces(small, single=False) if faces_small is None else faces_small
         if faces and self.adapt:
             fm = np.zeros(small.shape[:2], np.uint8)
             for (x, y, w, h) in faces[:1]:
@@ -87,6 +95,7 @@ class HandDetector:
             fm[p0 < 40] = 0  # eyes, glasses, beard
             self.skin.learn_person(ycc, fm, weight=1.0 if self.skin.person is None else 0.3)
         p = self.skin.probability(small, ycc)
+        self._ycc = ycc
         return p, small, s, faces
 
     def _mask_from_prob(self, p: np.ndarray) -> np.ndarray:
@@ -117,10 +126,11 @@ class HandDetector:
     @staticmethod
     def _upsample(m01: np.ndarray, size) -> np.ndarray:
         w, h = size
+        m255 = cv2.threshold(m01, 0, 255, cv2.THRESH_BINARY)[1]
         if m01.shape[1] == w and m01.shape[0] == h:
-            return (m01 > 0).astype(np.uint8) * 255
-        up = cv2.resize((m01 > 0).astype(np.uint8) * 255, (w, h), interpolation=cv2.INTER_LINEAR)
-        return np.where(up >= 128, 255, 0).astype(np.uint8)
+            return m255
+        up = cv2.resize(m255, (w, h), interpolation=cv2.INTER_LINEAR)
+        return cv2.threshold(up, 127, 255, cv2.THRESH_BINARY)[1]
 
     # ---------------------------------------------------------------------------------------------------------
     def _context(self, hand: Hand, lab: np.ndarray, j: int, m01: np.ndarray) -> dict:
@@ -191,10 +201,11 @@ class HandDetector:
         cands = []
         self.last_candidates = []
         order = np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if n > 1 else []
-        for j in list(order)[:5]:
+        biggest = stats[order[0], cv2.CC_STAT_AREA] if n > 1 else 0
+        for j in list(order)[: self.max_candidates]:
             x, y, w, h, a = stats[j]
-            if a < min_area:
-                break
+            if a < min_area or a < self.min_relative_area * biggest:
+                break  # (sorted by area) too small to be a hand next to the biggest candidate
             x0, y0 = max(0, x - 2), max(0, y - 2)
             x1, y1 = min(W, x + w + 2), min(H, y + h + 2)
             crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
@@ -267,7 +278,8 @@ class HandDetector:
     def _learn_from_palm(self, small: np.ndarray, hand: Hand, s: float) -> None:
         if hand.confidence < 0.5:
             return
-        ycc = shifted_ycc(small)
+        ycc = self._ycc if getattr(self, "_ycc", None) is not None and self._ycc.shape == small.shape else \
+            shifted_ycc(small)
         dm = np.zeros(small.shape[:2], np.uint8)
         cx, cy = hand.palm_center
         cv2.circle(dm, (int(cx * s), int(cy * s)), max(1, int(0.7 * hand.palm_radius * s)), 255, -1)
@@ -287,7 +299,7 @@ class HandDetector:
         m8 = (m > 0).astype(np.uint8) * 255
         if k > 1:
             m8 = cv2.resize(m8[: (h // k) * k, : (w // k) * k], (max(1, w // k), max(1, h // k)),
-                            interpolation=cv2.INTER_AREA)
+                            interpolation=self._interp(k))
         m01 = (m8 >= 128).astype(np.uint8)
         faces = []
         self._gray = None
