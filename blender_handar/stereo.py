@@ -37,6 +37,8 @@ class StereoSettings:
     plane_ransac_px: float = 0.6    # inlier threshold of the RANSAC plane, in full-res disparity pixels
     palm_sample_fraction: float = 0.8  # dense samples inside this fraction of the palm radius
     min_plane_points: int = 12
+    plane_for_open_only: bool = True  # palm plane (pose) for open(-ish, >= 3 fingers) hands only; others (point,
+    #                                   grab): fingertip depths only, a fraction of the work
     center_from_tip_r: float = 3.7  # open hand: palm centre this many palm radii from the far end (0: off)
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     plane_source: str = "both"      # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
@@ -496,7 +498,7 @@ def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radiu
 
 def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, radius: float, d0: float,
                             settings: StereoSettings, center=None, direction=None, exclude=(), disc=None,
-                            prior=None):
+                            prior=None, box=None):
     """Dense disparity samples (k, 3) along the hand's outline (a band around the rectified left contour): the
     silhouette edge against the background is the strongest texture a bare hand has, and for a flat open hand
     the outline (palm sides and fingers) lies in one plane, the hand's mid-plane. With ``disc`` = (u, v, radius),
@@ -507,6 +509,10 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
     s = float(np.clip(settings.dense_outline_px / max(radius, 1e-3), 0.05, 1.0))
     x0, y0 = np.floor(cnt.min(axis=0)).astype(int)
     x1, y1 = np.ceil(cnt.max(axis=0)).astype(int) + 1
+    if box is not None:  # only part of the hand (e.g. around the fingertips)
+        x0, y0, x1, y1 = max(x0, box[0]), max(y0, box[1]), min(x1, box[2]), min(y1, box[3])
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     if prior is not None:
         lo, hi = -settings.dense_residual_px, settings.dense_residual_px
     else:
@@ -631,7 +637,16 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if dense and left_img is not None and right_img is not None:
         n_outline = 0
         cnt = rig.rectify_points("left", _pts(hl, "contour"))
-        if settings.plane_source in ("outline", "both") and len(cnt) >= 8:
+        open_hand = (getattr(hl, "posture", "open") == "open" or int(getattr(hl, "extended_fingers", 5)) >= 3
+                     or not settings.plane_for_open_only)
+        tips_rect = rig.rectify_points("left", _pts(hl, "fingertips"))
+        if not open_hand and len(cnt) >= 8 and len(tips_rect):
+            # not the anchor: no palm pose needed; dense outline only around the fingertips (their depth)
+            m = settings.tip_dense_radius * scale_r + 4
+            box = (int(tips_rect[:, 0].min() - m), int(tips_rect[:, 1].min() - m),
+                   int(tips_rect[:, 0].max() + m) + 1, int(tips_rect[:, 1].max() + m) + 1)
+            samples = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, box=box)
+        elif settings.plane_source in ("outline", "both") and len(cnt) >= 8:
             direction, exclude = _hand_axis(rig, hl, pl, scale_r)
             disc = (pl[0], pl[1], settings.palm_sample_fraction * scale_r) if settings.plane_source == "both" \
                 else None
@@ -649,7 +664,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
         elif settings.plane_source in ("palm", "both"):
             samples = dense_palm_disparity(rig, left_img, right_img, pl, scale_r, d0, settings)
         outline_share = 0.0
-        if len(samples) >= settings.min_plane_points:
+        if len(samples) >= settings.min_plane_points and open_hand:
             fit = fit_disparity_plane(samples, settings.plane_ransac_px)
             if fit is not None and fit[1].sum() >= settings.min_plane_points:
                 plane = plane_from_disparity(rig, fit[0])
@@ -701,8 +716,10 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if center is not None:
         d_ref = rig.depth_to_disparity(center[2])
     else:
-        # no palm plane: the palm centres' own disparity (the outline's d0 is the hand's sides, not its centre)
-        center = rig.triangulate(pl, float(pl[0] - pr[0]))[0]
+        # no palm plane: an open hand's palm centres' own disparity (the outline's d0 is the hand's sides); a
+        # closed hand's centres are not one point in both views, its outline's disparity is the better guess
+        is_open = getattr(hl, "posture", "open") == "open"
+        center = rig.triangulate(pl, float(pl[0] - pr[0]) if is_open else d0)[0]
     dt = match_points(rig, tips_l, tips_r, d_ref, settings)
     dvv = match_points(rig, vall_l, vall_r, d_ref, settings)
     if len(samples) and len(tips_l):
