@@ -254,6 +254,28 @@ def test_triangulating_gt_projections_gives_the_3d_points(distorted_session):
     assert worst < 0.001  # within 1 mm
 
 
+def test_visibility_flags_follow_occlusion(distorted_session):
+    self_hidden = 0
+    for row in _gt(distorted_session):
+        for h in row["hands"]:
+            own = 1 if h["side"] == "left" else 2
+            for view in ("left", "right"):
+                m = _mask(distorted_session, view, row["frame"])
+                pts = [h["palm_center_px"][view]] + h["fingertips_px"][view]
+                flags = [h["palm_center_visible"][view]] + h["fingertips_visible"][view]
+                for (u, v), vis in zip(pts, flags):
+                    iu, iv = int(round(u)), int(round(v))
+                    if not (0 <= iu < 160 and 0 <= iv < 120):
+                        assert not vis
+                        continue
+                    win = m[max(iv - 2, 0):iv + 3, max(iu - 2, 0):iu + 3]
+                    if not (win == own).any():
+                        assert not vis  # hidden by the other hand
+                    elif not vis:
+                        self_hidden += 1  # on its own silhouette but behind its own surface (e.g. curled fingers)
+    assert self_hidden > 0
+
+
 def test_camera_from_palm_is_consistent(distorted_session):
     for row in _gt(distorted_session):
         for h in row["hands"]:
@@ -289,6 +311,11 @@ def test_static_session_fingertips_are_at_the_silhouette_tips(static_sessions):
         dist = cv2.distanceTransform(m, cv2.DIST_L2, 5)
         assert dist[int(round(v)), int(round(u))] > 0.5 * dist.max()  # deep inside the palm
     assert checked >= 8
+    # nothing hides the fingertips or the palm centre of an open hand facing the camera (inside the image)
+    for view in ("left", "right"):
+        for (u, v), vis in zip(h["fingertips_px"][view], h["fingertips_visible"][view]):
+            assert vis == (0 <= u < 320 and 0 <= v < 240)
+        assert h["palm_center_visible"][view]
     # a static preset is static
     assert rows[0]["hands"][0]["camera_from_palm"] == rows[1]["hands"][0]["camera_from_palm"]
 

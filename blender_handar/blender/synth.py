@@ -75,6 +75,7 @@ class Renderer:
         self.cam_right = S.add_camera(self.scene, "cam_right", self.Kc, self.canvas, G.make_pose(self.cal.R, T))
         self.materials = {}
         self._colour_args, self._skin_now = {}, {}
+        self._faces, self._world_verts = {}, {}
         self.hands = {}
         self.shapes = {}
         sides = sorted({h.side for f in plan.frames for h in f.hands})
@@ -129,13 +130,16 @@ class Renderer:
 
     def _set_frame(self, fp: SP.FramePlan):
         present = {h.side: h for h in fp.hands if h.present}
+        self._world_verts = {}
         for side, ob in self.hands.items():
             h = present.get(side)
             ob.hide_render = h is None
             if h is None:
                 continue
-            v, _, _ = G.hand_mesh(h.angles, G.HandShape(size=h.size), side, self.plan.sleeves[side])
-            self.H.update_hand_object(ob, G.transform(h.camera_from_palm, v))
+            v, faces, _ = G.hand_mesh(h.angles, G.HandShape(size=h.size), side, self.plan.sleeves[side])
+            self._faces[side] = faces
+            self._world_verts[side] = G.transform(h.camera_from_palm, v)
+            self.H.update_hand_object(ob, self._world_verts[side])
             if self._skin_now[side] != h.skin:  # per-vertex colours: back of hand, lighter palm, nails, sleeve
                 skin_rgb = np.array(SP.SKIN_TONES[h.skin][1]) / 255.0
                 rest, faces, mats, shape, sleeve_rgb = self._colour_args[side]
@@ -181,6 +185,27 @@ class Renderer:
         return np.clip(img + 0.5, 0, 255).astype(np.uint8), labels
 
     # -------------------------------------------------------------------------------------------------- GT
+    def _build_bvh(self):
+        """Ray-cast trees of this frame's hand meshes (the distractor is always behind them)."""
+        from mathutils.bvhtree import BVHTree
+
+        self._bvh = [BVHTree.FromPolygons(v.tolist(), self._faces[side]) for side, v in self._world_verts.items()]
+
+    def _occluded(self, origin, point, tol: float = 0.010) -> bool:
+        """True if some surface lies between the camera centre ``origin`` and ``point`` (more than ``tol``
+        before it): self-occlusion (fingertips inside a fist) or the other hand. The tolerance (about a
+        fingertip's diameter) keeps a tip seen over its own rounded cap visible."""
+        from mathutils import Vector
+
+        d = np.asarray(point, np.float64) - origin
+        dist = float(np.linalg.norm(d))
+        o, dv = Vector(origin.tolist()), Vector((d / dist).tolist())
+        for tree in self._bvh:
+            hit = tree.ray_cast(o, dv, dist)
+            if hit[0] is not None and hit[3] < dist - tol:
+                return True
+        return False
+
     def hand_record(self, h: SP.HandState, labels: dict, fp: SP.FramePlan) -> dict:
         cal = self.cal
         M = h.camera_from_palm
@@ -225,12 +250,13 @@ class Renderer:
             else:
                 rec["bbox_px"][view] = None
             vis = []
-            for u, v in uv:
+            centre_cam = np.zeros(3) if view == "left" else -(cal.R.T @ cal.T.ravel())
+            for (u, v), X in zip(uv, allpts):
                 iu, iv = int(round(u)), int(round(v))
                 ok = 0 <= iu < W and 0 <= iv < H
-                if ok:
+                if ok:  # on this hand's mask, and the first surface a ray from the camera meets
                     win = lab[max(iv - 2, 0):iv + 3, max(iu - 2, 0):iu + 3]
-                    ok = bool(win.any())
+                    ok = bool(win.any()) and not self._occluded(centre_cam, X)
                 vis.append(bool(ok))
             rec["palm_center_visible"][view] = vis[0]
             rec["fingertips_visible"][view] = vis[1:]
@@ -280,6 +306,7 @@ class Renderer:
                         for view in ("left", "right"):
                             cv2.imwrite(str(out / "masks" / view / f"{i:06d}.png"), labels[view],
                                         [cv2.IMWRITE_PNG_COMPRESSION, 9])
+                    self._build_bvh()
                     row = {"frame": i, "hands": [self.hand_record(h, labels, fp) for h in fp.hands if h.present],
                            "background": plan.backgrounds[fp.background][0],
                            "background_depth_m": plan.backgrounds[fp.background][2],
