@@ -201,12 +201,13 @@ def _bench():
 
 def test_real_photos_accuracy_and_no_faces():
     r = _bench().eval_real()
-    assert r["count_acc"] >= 0.79, r["count_acc"]      # target 0.90: gap reported in docs/perception.md
-    assert r["posture_acc"] >= 0.83, r["posture_acc"]  # target 0.95
-    assert r["largest_ok"] >= 19
-    assert r["fp"] <= 3
+    assert r["count_acc"] >= 0.83, r["count_acc"]      # target 0.90: gap reported in docs/perception.md
+    assert r["posture_acc"] >= 0.91, r["posture_acc"]  # target 0.95
+    assert r["largest_ok"] >= 22
+    # one hand per photo: any other reported hand (a face, a neck, a sofa) is a false hand
+    assert r["fp"] == 0 and r["face_fp"] == 0
 
 
 def test_silhouettes_accuracy_subset():
     r = _bench().eval_sil(step=10)
-    assert r["acc"] >= 0.72, r["acc"]  # target 0.90: gap reported in docs/perception.md
+    assert r["acc"] >= 0.75, r["acc"]  # target 0.90: gap reported in docs/perception.md

@@ -176,12 +176,14 @@ class HandDetector:
                 return 0.0, "neck (under a face)"
         ar = hand.details.get("area_ratio", 2.0)
         dark = hand.details.get("dark_above", 0.0)
+        frag = hand.details.get("frag", 0.0)
         if dark >= 0.7 and hand.extended_fingers <= 3:
             return 0.0, f"dark above ({dark:.2f}): hair over a face"
+        if dark >= 0.5 and frag >= 0.15:
+            return 0.0, f"dark above ({dark:.2f}) and broken skin around ({frag:.2f}): a face"
         score = 1.0
         if dark > 0.35:
             score *= 1.0 - 0.8 * (dark - 0.35)
-        frag = hand.details.get("frag", 0.0)
         if frag > 0.4:
             score *= max(0.3, 1.0 - 0.6 * (frag - 0.4))
         if ar > 5.0:
