@@ -33,6 +33,7 @@ class TrackerSettings:
     hold_s: float = 0.25             # a lost hand's last pose is held this long ("held") ...
     forget_s: float = 1.0            # ... then reported "lost" (pose null) until this long, then dropped
     match_gate_m: float = 0.15       # identity: a detection within this distance of a track's last position
+    posture_switch_cost_m: float = 0.05  # identity: extra cost of a detection whose posture differs from a track's
     posture_enter_frames: int = 3    # hysteresis: a new posture must be seen this many frames in a row
     posture_enter_confidence: float = 0.5
     posture_stay_confidence: float = 0.3
@@ -121,6 +122,7 @@ class _Track:
         self.posture = "other"
         self.was_anchor = False
         self.last_open = -1e9
+        self.created = 0.0
 
 
 def _order_fingertips(hand, tips3):
@@ -266,26 +268,35 @@ class Tracker:
     # --- over time ---------------------------------------------------------------------------------------------
     def _update(self, meas: list, t: float) -> list:
         st = self.settings
-        # identities: greedy nearest neighbour in 3D
-        pairs = []
+        # identities: the best one-to-one assignment (few hands: exhaustive) of measurements to tracks within the
+        # gate; cost = 3D distance + a penalty when the posture differs from the track's (the other hand often
+        # comes close to the anchor to interact with its content)
+        import itertools
+
+        cost = {}
         for ti, tr in enumerate(self.tracks):
-            # a track unseen for a while may have moved further: re-acquire it within a wider gate
-            gate = st.match_gate_m * (1.0 if t - tr.last_seen <= 1.5 / 30.0 else 2.0)
             for mi, m in enumerate(meas):
                 d = float(np.linalg.norm(m.center - tr.position))
-                if d <= gate:
-                    pairs.append((d, ti, mi))
-        pairs.sort()
-        used_t, used_m, assign = set(), set(), {}
-        for d, ti, mi in pairs:
-            if ti in used_t or mi in used_m:
-                continue
-            used_t.add(ti)
-            used_m.add(mi)
-            assign[mi] = self.tracks[ti]
+                if d <= st.match_gate_m:
+                    cost[ti, mi] = d + (st.posture_switch_cost_m if m.hand.posture != tr.posture else 0.0)
+        assign = {}
+        best_key = None
+        nt, nm = len(self.tracks), len(meas)
+        for k in range(min(nt, nm), 0, -1):
+            for tis in itertools.combinations(range(nt), k):
+                for mis in itertools.permutations(range(nm), k):
+                    if all((a, b) in cost for a, b in zip(tis, mis)):
+                        c = sum(cost[a, b] for a, b in zip(tis, mis))
+                        key = (-k, c)
+                        if best_key is None or key < best_key:
+                            best_key = key
+                            assign = {b: self.tracks[a] for a, b in zip(tis, mis)}
+            if assign:
+                break
         for mi, m in enumerate(meas):
             if mi not in assign:
                 tr = _Track(self.next_id, st)
+                tr.created = t
                 self.next_id += 1
                 self.tracks.append(tr)
                 assign[mi] = tr
@@ -306,9 +317,25 @@ class Tracker:
             anchor.role = "pointer"  # lost: no longer carries content
             anchor.was_anchor = True
             anchor = None
+        if anchor is not None and (id(anchor) not in seen or seen[id(anchor)].hand.posture != "open"):
+            # the anchor is out of sight or not open: a hand that appeared since it was last open, open and with
+            # a pose, takes over at once (most likely the anchor itself, re-detected beyond the identity gate)
+            newcomers = [tr for tr in self.tracks if tr is not anchor and id(tr) in seen
+                         and tr.created > anchor.last_open
+                         and seen[id(tr)].hand.posture == "open" and seen[id(tr)].pose is not None]
+            if newcomers:
+                anchor.role = "pointer"
+                anchor.was_anchor = False
+                anchor = None
+                cands = newcomers
+            else:
+                cands = []
+        else:
+            cands = None
         if anchor is None:
-            cands = [tr for tr in self.tracks if id(tr) in seen and tr.posture == "open"
-                     and seen[id(tr)].pose is not None]
+            if cands is None or not cands:
+                cands = [tr for tr in self.tracks if id(tr) in seen and tr.posture == "open"
+                         and seen[id(tr)].pose is not None]
             if cands:
                 anchor = min(cands, key=self._anchor_preference)
                 anchor.role = "anchor"
