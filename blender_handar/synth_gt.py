@@ -200,6 +200,11 @@ def _tube(mb: MeshBuilder, pts, pal, radii, flat: float, m: int, cap_tip: bool, 
             N.append((1 - u) * palc[k] + u * palc[k + 1])
     P.append(ctrl[-1]), R.append(rad[-1]), N.append(palc[-1])
     P, R, N = np.array(P), np.array(R), np.array(N)
+    # knuckles: the finger is a little wider at its PIP and DIP joints than between them
+    idx = np.arange(len(P), dtype=np.float64)
+    for k in (2, 3):
+        j = float(sum(samples[:k]))
+        R = R * (1.0 + 0.07 * np.exp(-0.5 * ((idx - j) / (0.18 * samples[k])) ** 2))
     for _ in range(smooth_iter):  # round the corners at the joints (endpoints fixed)
         P[1:-1] = 0.25 * P[:-2] + 0.5 * P[1:-1] + 0.25 * P[2:]
     P[-2] = 0.5 * (P[-3] + P[-1]) if len(P) > 3 else P[-2]

@@ -107,6 +107,10 @@ class Renderer:
             for ob in self.face_objs:
                 ob.color = ID_COLORS["distractor"]
         self._bg_cache: dict = {}
+        w, h = self.cal.image_size  # applied after the distortion warp, at the image size
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / float((w / 2) ** 2 + (h / 2) ** 2)
+        self._vignette = (1.0 - 0.22 * r2).astype(np.float32)  # a webcam's light fall-off towards the corners
         self._maps = None
         if self.margin:
             ideal = SP.ideal_coords(self.cal.K1, self.cal.D1, self.cal.image_size)
@@ -179,6 +183,7 @@ class Renderer:
             labels = cv2.remap(labels, self._maps[0], self._maps[1], cv2.INTER_NEAREST,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         img = cv2.GaussianBlur(img, (0, 0), 0.55)  # lens softness: CG edges are sharper than a camera's
+        img *= self._vignette[..., None]
         if o.noise > 0:
             rng = np.random.default_rng([o.seed, frame, 0 if view == "left" else 1])
             img += rng.normal(0.0, o.noise, img.shape).astype(np.float32)
