@@ -183,3 +183,17 @@ def test_json_contract_and_worker_thread():
         assert key in h
     assert h["role"] == "anchor" and h["state"] == "tracking"
     assert np.array(h["camera_from_palm"]).shape == (4, 4) and len(h["palm_center_px"]) == 2
+
+
+def test_anchor_hands_over_to_a_newly_seen_open_hand():
+    cal = ideal_rig()
+    a_l, a_r, _ = hands_at(cal, [-0.05, 0.0, 0.45])
+    far_l, far_r, _ = hands_at(cal, [0.15, 0.0, 0.45])      # the anchor re-detected beyond the identity gate
+    script_l = [[a_l]] * 4 + [[]] * 2 + [[far_l]] * 3
+    script_r = [[a_r]] * 4 + [[]] * 2 + [[far_r]] * 3
+    tr = make_tracker(script_l, script_r, hold_s=0.5)
+    res = [tr.process(FLAT, FLAT, i / FPS) for i in range(9)]
+    assert [r.anchor.state for r in res[4:6]] == ["held", "held"]
+    assert res[6].anchor.state == "tracking" and res[6].anchor.id != res[0].anchor.id
+    assert abs(res[6].anchor.palm_center_m[0] - 0.15) < 1e-3
+    assert all(h.role != "anchor" for h in res[6].hands if h.id == res[0].anchor.id)
