@@ -258,10 +258,11 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
     H, W = m.shape
     ox, oy = offset
     iw, ih = image_size if image_size is not None else (W, H)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    n, lab, stats, cents = cv2.connectedComponentsWithStats(m, connectivity=8)
+    main = 1
     if n > 2:
-        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        m = (lab == k).astype(np.uint8)
+        main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        m = (lab == main).astype(np.uint8)
     # fill holes
     cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
@@ -301,6 +302,24 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                     best = (d_entry, pc, float(rv))
             c, r = best[1], best[2]
 
+    pieces = None
+    if n > 2:
+        # pieces cut off the hand (fingers behind the other hand's finger, a gap in the mask) that lie right next
+        # to it and within finger reach of the palm belong to it
+        g = max(1, int(round(0.35 * r)))
+        near = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * g + 1, 2 * g + 1)))
+        for j in range(1, n):
+            if j == main or stats[j, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r:
+                continue
+            if np.hypot(*(cents[j] - c)) > 3.5 * r:
+                continue
+            x_, y_, w_, h_, _a = stats[j]
+            piece = lab[y_:y_ + h_, x_:x_ + w_] == j
+            if np.any(near[y_:y_ + h_, x_:x_ + w_][piece]):
+                m[y_:y_ + h_, x_:x_ + w_][piece] = 1
+                if pieces is None:
+                    pieces = np.zeros_like(m)
+                pieces[y_:y_ + h_, x_:x_ + w_][piece] = 1
     ys, xs = np.nonzero(m)
     pts = np.stack([xs, ys], 1).astype(np.float64)
 
@@ -340,7 +359,10 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
         cl = lab3[int(c[1]), int(c[0])]
         if cl == 0:
             cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
-        hand_m = (lab3 == cl).astype(np.uint8)
+        keep_m = (lab3 == cl).astype(np.uint8)
+        if pieces is not None:
+            keep_m |= hand_m & pieces
+        hand_m = keep_m
     ys, xs = np.nonzero(hand_m)
     pts = np.stack([xs, ys], 1).astype(np.float64)
     rel = pts - c
@@ -351,6 +373,7 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
     # of finger-wide arcs they cut on circles of a few radii (touching fingers count by the width they span)
     out = dist > RING * r
     fingers = []
+    protrusions = []
     if out.any():
         pm = np.zeros_like(hand_m)
         pm[ys[out], xs[out]] = 1
@@ -371,6 +394,8 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
         reach = np.where(side, THUMB_TIP_MIN, TIP_MIN) * r
         reach[ang_ > math.radians(MAX_FINGER_ANGLE)] = np.inf  # towards the wrist: a corner of the cut, no finger
         good[1:] = (st4[1:, cv2.CC_STAT_AREA] >= MIN_COMPONENT * r * r) & (dtip[1:] >= reach[1:])
+        protrusions = [(round(float(dtip[j] / r), 2), round(math.degrees(float(ang_[j]))), round(float(st4[j, 4] / r / r), 2))
+                       for j in range(1, k) if st4[j, 4] >= MIN_COMPONENT * r * r]
         if good.any():
             nf = _arc_counts(lab4, k, c, r, [RING + 0.15, RING + 0.45, RING + 0.8], FINGER_WIDTH * r)
             for j in np.nonzero(good)[0]:
@@ -446,6 +471,6 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                 fingertips=[tuple(t + off) for t in tips], fingertip_names=names, thumb_index=thumb,
                 valleys=[tuple(v + off) for v in valleys], extended_fingers=count, handedness=handed,
                 direction=(float(fdir[0]), float(fdir[1])), wrist=tuple(wrist + off))
-    hand.details = {"fingers": [(f["n"], round(f["dtip"] / r, 2), round(f["width"] / r, 2)) for f in fingers],
+    hand.details = {"protrusions": protrusions, "fingers": [(f["n"], round(f["dtip"] / r, 2), round(f["width"] / r, 2)) for f in fingers],
                     "area_ratio": area0 / (math.pi * r * r), "hole_frac": hole_frac, "mask": hand_m, "offset": (ox, oy)}
     return hand
