@@ -30,7 +30,7 @@ class StereoSettings:
     tip_depth_window_m: float = 0.12  # a fingertip's depth must be this close to the palm's
     dense_palm_px: float = 14.0     # dense palm disparity: working resolution, in pixels across the palm radius
     dense_window: int = 7           # ZNCC window (pixels at dense_scale), odd
-    dense_residual_px: float = 0.0  # >0: warp the right view by a prior plane from the outlines, search +- this
+    dense_residual_px: float = 6.0  # >0: warp the right view by a prior plane from the outlines, search +- this
     dense_search_px: float = 14.0   # +- disparity search around the palm centres' disparity (full-res px)
     dense_min_zncc: float = 0.85
     dense_min_texture: float = 4.0  # grey-level standard deviation in a window below which a pixel is not used
@@ -561,9 +561,10 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
     if not np.any(ok):
         return None
     coefs = np.linalg.solve(M[ok], p[idx[ok], 2][..., None])[..., 0]  # (k, 3)
-    res = np.abs(A @ coefs.T - p[:, 2:3])  # (n, k)
+    score = np.arange(n) if n <= 400 else rng.choice(n, 400, replace=False)  # hypotheses scored on a subset
+    res = np.abs(A[score] @ coefs.T - p[score, 2:3])  # (m, k)
     counts = (res < threshold_px).sum(axis=0)
-    inl = res[:, int(np.argmax(counts))] < threshold_px
+    inl = np.abs(A @ coefs[int(np.argmax(counts))] - p[:, 2]) < threshold_px
     if inl.sum() < 3:
         return None
     for _ in range(2):

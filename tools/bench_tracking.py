@@ -232,6 +232,8 @@ def main(argv=None):
                                              gt_masks=args.gt_masks)
             ev = evaluate(gt, rows, use_filtered=(mode == "tracking"))
             ev["ms_per_pair"] = 1000 * ms
+            ev["stage_ms_median"] = {k: float(np.median([r.timings.get(k, 0.0) for r in rows]))
+                                     for k in ("segment", "features", "stereo", "pose", "filter")}
             preset = ses.header.get("synthetic", {}).get("preset")
             entry["preset"] = preset
             if mode == "tracking":
@@ -257,6 +259,15 @@ def main(argv=None):
                   f"{fmt(ev['center_mm'], 'p95')} | {fmt(ev['normal_deg'])} / {fmt(ev['normal_deg'], 'p95')} | "
                   f"{fmt(ev['rotation_deg'])} / {fmt(ev['rotation_deg'], 'p95')} | {fmt(ev['fingertip_mm'])} / "
                   f"{fmt(ev['fingertip_mm'], 'p95')} | {ev['frames']} |")
+    print("\n### Time per stereo pair (ms, median; single thread; segment+features = perception, or mask reading"
+          " with --gt-masks)\n")
+    print("| session | mode | segment+features | stereo | pose | filter | total mean |")
+    print("|---|---|---|---|---|---|---|")
+    for e in report:
+        for mode in ("independent", "tracking"):
+            t = e[mode]["stage_ms_median"]
+            print(f"| {Path(e['session']).name} | {mode} | {t['segment'] + t['features']:.2f} | {t['stereo']:.2f} | "
+                  f"{t['pose']:.2f} | {t['filter']:.2f} | {e[mode]['ms_per_pair']:.1f} |")
     print("\n### Jitter (static) and lag (moving)\n")
     print("| session | preset | raw jitter mm / deg RMS | filtered jitter mm / deg RMS | lag added by the filter ms "
           "| GT speed m/s |")
