@@ -259,17 +259,15 @@ def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings)
             if size > 0.5:
                 continue
             d, overlap = outline_disparity(Lo[i], Ro[j])
-            if d is not None:
-                if overlap < settings.min_row_overlap:
-                    continue
+            if d is not None and overlap >= settings.min_row_overlap:
                 c = (1.0 - overlap) * 2.0
-            else:
+            else:  # no outlines, or outlines cut differently in the two views (e.g. at the wrist): palm centres
                 dv = abs(Lc[i, 1] - Rc[j, 1])
                 tol = settings.max_row_error_px + 0.25 * max(rl, rr)
                 if dv > tol:
                     continue
                 d = float(Lc[i, 0] - Rc[j, 0])
-                c = dv / tol
+                c = dv / tol + (1.0 if overlap else 0.0)
             if not (d_lo * 0.9 <= d <= d_hi * 1.1):
                 continue
             c += 2.0 * size
@@ -349,46 +347,53 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     win = int(win) | 1
     half = win // 2
     x0, y0, x1, y1 = box
-    pad = int(math.ceil((half + 1) / s)) + 1
+    k = max(1, int(round(1.0 / max(s, 1e-3))))  # integer reduction: INTER_AREA's fast path, exact pixel grids
+    s = 1.0 / k
+    pad = (half + 1) * k + 1
     L, (lx0, ly0) = rig.rectified_roi("left", left_img, x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-    if L is None or min(L.shape[:2]) * s < win + 2:
+    if L is None:
+        return None
+    L = L[: (L.shape[0] // k) * k, : (L.shape[1] // k) * k]
+    if min(L.shape[:2]) // k < win + 2:
         return None
     ly1 = ly0 + L.shape[0]
+
+    def reduce(img):
+        g = _gray(img)
+        if k == 1:
+            return g
+        g = g[: (g.shape[0] // k) * k, : (g.shape[1] // k) * k]
+        return cv2.resize(g, (g.shape[1] // k, g.shape[0] // k), interpolation=cv2.INTER_AREA)
+
+    Lg = reduce(L)
     if prior is None:
         rx0 = int(math.floor(lx0 - d_hi)) - pad
         rx1 = int(math.ceil(lx0 + L.shape[1] - d_lo)) + pad
         R, (rxa, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
-        if R is None or R.shape[0] != L.shape[0]:
+        if R is None or R.shape[0] != L.shape[0] or R.shape[1] < k * (win + 2):
             return None
+        Rg = reduce(R)
     else:
-        # virtual right image W(x, y) = Right(x - prior(x, y), y) over x in [lx0 - ext, lx1 + ext)
+        # virtual right image W(x, y) = Right(x - prior(x, y), y) over x in [wx0, wx1), built at the reduced
+        # resolution from the reduced right region by one affine warp
         pa, pb, pc = (float(v) for v in prior)
         ext = int(math.ceil(max(abs(d_lo), abs(d_hi)))) + pad
         wx0, wx1 = lx0 - ext, lx0 + L.shape[1] + ext
         corners = [(x, y) for x in (wx0, wx1) for y in (ly0, ly1)]
         dp = [pa * x + pb * y + pc for x, y in corners]
-        rx0 = int(math.floor(wx0 - max(dp))) - 2
-        rx1 = int(math.ceil(wx1 - min(dp))) + 2
+        rx0 = int(math.floor(wx0 - max(dp))) - 2 * k
+        rx1 = int(math.ceil(wx1 - min(dp))) + 2 * k
         Rr, (rxr, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
-        if Rr is None or Rr.shape[0] != L.shape[0]:
+        if Rr is None or Rr.shape[0] != L.shape[0] or Rr.shape[1] < k * 2:
             return None
-        # x_src = x - (a x + b y + c) = (1 - a) x - b y - c, in Rr's columns: minus rxr; rows: y - ly0
-        M = np.array([[1.0 - pa, -pb, (1.0 - pa) * wx0 - pb * ly0 - pc - rxr],
-                      [0.0, 1.0, 0.0]], np.float64)
-        R = cv2.warpAffine(_gray(Rr), M, (wx1 - wx0, ly1 - ly0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                           borderMode=cv2.BORDER_REPLICATE)
+        Rs = reduce(Rr)
+        # reduced column j <-> full x = origin + (j + 0.5) k - 0.5 (both W and Rs); rows alike from ly0
+        const = ((1.0 - pa) * (wx0 + 0.5 * k - 0.5) - pb * (ly0 + 0.5 * k - 0.5) - pc - rxr + 0.5) / k - 0.5
+        M = np.array([[1.0 - pa, -pb, const], [0.0, 1.0, 0.0]], np.float64)
+        Rg = cv2.warpAffine(Rs, M, (int(math.ceil((wx1 - wx0) / k)), Lg.shape[0]),
+                            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
         rxa = wx0
-    Lg = _gray(L)
-    Rg = _gray(R)
-    if s < 1.0:
-        hh = max(win + 2, int(round(L.shape[0] * s)))
-        s = hh / L.shape[0]  # one scale for both axes and both views
-        Lg = cv2.resize(Lg, (max(1, int(round(L.shape[1] * s))), hh), interpolation=cv2.INTER_AREA)
-        Rg = cv2.resize(Rg, (max(1, int(round(R.shape[1] * s))), hh), interpolation=cv2.INTER_AREA)
-    else:
-        s = 1.0
-    sx_l = Lg.shape[1] / L.shape[1]
-    sx_r = Rg.shape[1] / R.shape[1]
+    sx_l = sx_r = s
     Lg = Lg.astype(np.float32)
     Rg = Rg.astype(np.float32)
     hL, wL = Lg.shape
