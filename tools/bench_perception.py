@@ -125,6 +125,40 @@ def eval_real(model_for=None, label="bundled", sheet=None, verbose=False) -> dic
     return out
 
 
+def textbook_count(img) -> tuple:
+    """The textbook baseline: fixed YCrCb box (Cr 133-173, Cb 77-127), largest blob, convex hull + convexity
+    defects deeper than a quarter of the blob's inscribed radius; count = defects + 1 (0 without defects).
+    Returns (count, palm centre)."""
+    ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
+    m = cv2.inRange(ycc, (0, 133, 77), (255, 173, 127))
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not cs:
+        return -1, None
+    c = max(cs, key=cv2.contourArea)
+    blob = np.zeros_like(m)
+    cv2.drawContours(blob, [c], -1, 255, -1)
+    _, r, _, loc = cv2.minMaxLoc(cv2.distanceTransform(blob, cv2.DIST_L2, 3))
+    hull = cv2.convexHull(c, returnPoints=False)
+    try:
+        d = cv2.convexityDefects(c, hull)
+    except cv2.error:
+        d = None
+    n = 0 if d is None else int(np.sum(d[:, 0, 3] / 256.0 > 0.25 * r))
+    return (min(5, n + 1) if n else 0), loc
+
+
+def eval_textbook() -> dict:
+    from train_skin_model import read_labels
+    rows = read_labels()
+    ok = 0
+    for r in rows:
+        n, loc = textbook_count(cv2.imread(str(REAL / "images" / r["file"])))
+        x0, y0, x1, y1 = r["box"]
+        ok += bool(loc is not None and x0 <= loc[0] <= x1 and y0 <= loc[1] <= y1 and n == r["count"])
+    return {"n": len(rows), "ok": ok}
+
+
 def print_real(results: list) -> None:
     print("\n## Real photos (tests/data/real_hands, 24 photos, 800x600)\n")
     print(table(["skin model", "hand found", "largest = hand", "finger count", "grab/point/open",
@@ -306,6 +340,10 @@ def main(argv=None) -> int:
             res.append(eval_real(loo_model_for(), label="leave-one-out", verbose=a.verbose))
             res.append(eval_real(prior_model_for(), label="prior only (no learnt histogram)", verbose=a.verbose))
         print_real(res)
+        tb = eval_textbook()
+        print(f"\nTextbook baseline (fixed YCrCb box, largest blob, hull + convexity defects): finger count right "
+              f"on {tb['ok']}/{tb['n']} photos ({100 * tb['ok'] / tb['n']:.1f} %)")
+        summary["textbook"] = tb
         summary["real"] = [{k: v for k, v in r.items() if k != "rows"} for r in res]
     if "sil" in only:
         r = eval_sil(a.sil_step)
