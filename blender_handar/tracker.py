@@ -16,6 +16,7 @@ content, kept while visible; pointer = the other), and hold-then-lost when a han
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 
@@ -42,6 +43,9 @@ class TrackerSettings:
     stereo: StereoSettings = dataclasses.field(default_factory=StereoSettings)
     dense: bool = True               # dense palm disparity + plane (else a plane through the sparse features)
     detector_work_width: int = 256
+    segmentation: str = "depth"      # "depth": skin colour learnt from what is near (stereo) and gated by depth;
+    #                                  "colour": the detector's own skin model only (single-image perception)
+    depth_factor: int = 4            # depth segmentation works at 1/4 resolution (160x120 for 640x480)
 
 
 @dataclasses.dataclass
@@ -139,6 +143,112 @@ def _order_fingertips(hand, tips3):
     return [tips3[i] for i in idx]
 
 
+class DepthSegmenter:
+    """Hands are the nearest things: a coarse disparity map (cv2.StereoSGBM at 1/``factor`` resolution of the
+    rectified pair) marks what lies within arm's reach; a colour model is learnt per frame from it (chroma histogram
+    of the near region against the far one, exponentially remembered), back-projected onto each view and gated by
+    the near region mapped back into that view. Skin-coloured walls, doors and faces further away drop out; so does
+    a skin model that does not fit this person or this light. Returns full-resolution 0/255 masks in the INPUT
+    images' coordinates (raw or rectified), for ``HandDetector.hands_from_mask``."""
+
+    def __init__(self, rig: StereoRig, factor: int = 4, z_min: float = 0.2, z_max: float = 0.85,
+                 work_width: int = 256, memory: float = 0.5):
+        import cv2
+
+        self.rig = rig
+        self.k = int(factor)
+        w, h = rig.image_size
+        self.size = (w, h)
+        self.low = (w // self.k, h // self.k)
+        self.work = (int(work_width), int(round(h * work_width / float(w))))
+        k = self.k
+        S = np.array([[1.0 / k, 0, 0.5 / k - 0.5], [0, 1.0 / k, 0.5 / k - 0.5], [0, 0, 1]])
+        cal = rig.calib
+        if rig.rectified_input:
+            self.maps = None
+        else:
+            self.maps = []
+            for K, D, R, P in ((cal.K1, cal.D1, cal.R1, cal.P1), (cal.K2, cal.D2, cal.R2, cal.P2)):
+                mx, my = cv2.initUndistortRectifyMap(K, D, R, (S @ np.asarray(P))[:3, :3], self.low, cv2.CV_32FC1)
+                self.maps.append((mx, my))
+        f_low = rig.f / k
+        self.d_min = f_low * rig.B / z_max
+        self.d_max = f_low * rig.B / z_min
+        self.num_disp = int(16 * math.ceil((self.d_max + 2) / 16.0))
+        self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
+                                          P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+        self.memory = float(memory)
+        self.hist = None
+
+    def _low(self, side, img):
+        import cv2
+
+        if self.maps is None:
+            return cv2.resize(img, self.low, interpolation=cv2.INTER_AREA)
+        mx, my = self.maps[0 if side == "left" else 1]
+        return cv2.remap(img, mx, my, cv2.INTER_LINEAR)
+
+    def _to_input(self, side, mask_rect):
+        """A low-res rectified mask -> a work-resolution mask in the input image's coordinates."""
+        import cv2
+
+        ww, wh = self.work
+        if self.maps is None:
+            return cv2.resize(mask_rect, (ww, wh), interpolation=cv2.INTER_NEAREST)
+        mx, my = self.maps[0 if side == "left" else 1]
+        ys, xs = np.nonzero(mask_rect)
+        out = np.zeros((wh, ww), np.uint8)
+        if len(xs):
+            sx, sy = ww / float(self.size[0]), wh / float(self.size[1])
+            u = np.clip(np.round(mx[ys, xs] * sx).astype(int), 0, ww - 1)
+            v = np.clip(np.round(my[ys, xs] * sy).astype(int), 0, wh - 1)
+            out[v, u] = 255
+        return out
+
+    def masks(self, left, right):
+        """(left mask, right mask) at full resolution, or None when nothing lies within reach."""
+        import cv2
+
+        from .perception.skin import to_bgr8
+
+        left, right = to_bgr8(left), to_bgr8(right)
+        ll, rl = self._low("left", left), self._low("right", right)
+        d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
+        d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
+        near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
+        if near.sum() < 0.002 * near.size:
+            return None
+        near = cv2.morphologyEx(near, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        far = (cv2.dilate(near, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
+        ycc = cv2.cvtColor(ll, cv2.COLOR_BGR2YCrCb)
+        hn = cv2.calcHist([ycc], [1, 2], near, [32, 32], [0, 256, 0, 256])
+        hf = cv2.calcHist([ycc], [1, 2], far, [32, 32], [0, 256, 0, 256])
+        hn = cv2.GaussianBlur(hn, (3, 3), 0) / max(float(hn.sum()), 1.0)
+        hf = cv2.GaussianBlur(hf, (3, 3), 0) / max(float(hf.sum()), 1.0)
+        if self.hist is None:
+            self.hist = [hn, hf]
+        else:
+            a = self.memory
+            self.hist = [a * self.hist[0] + (1 - a) * hn, a * self.hist[1] + (1 - a) * hf]
+        ratio = (255.0 * self.hist[0] / (self.hist[0] + self.hist[1] + 1e-6)).astype(np.float32)
+        # the near region in the right view: shift the left one's pixels by their disparity
+        ys, xs = np.nonzero(near)
+        near_r = np.zeros_like(near)
+        xr = np.round(xs - d[ys, xs]).astype(int)
+        ok = (xr >= 0) & (xr < near.shape[1])
+        near_r[ys[ok], xr[ok]] = 1
+        out = []
+        grow = np.ones((5, 5), np.uint8)
+        for side, img, nm in (("left", left, near), ("right", right, near_r)):
+            gate = cv2.dilate(self._to_input(side, cv2.dilate(nm * 255, np.ones((3, 3), np.uint8))), grow)
+            small = cv2.resize(img, self.work, interpolation=cv2.INTER_AREA)
+            bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
+            m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
+            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+            out.append(cv2.resize(m, self.size, interpolation=cv2.INTER_NEAREST))
+        return out[0], out[1]
+
+
 class Tracker:
     """Stereo hand tracker. ``calib``: a :class:`~blender_handar.calibration.StereoCalibration`.
     ``rectified_input``: the frames are already rectified (by this calibration's R1/P1, or the calibration is
@@ -150,6 +260,7 @@ class Tracker:
         self.settings = settings or TrackerSettings()
         self.rig = StereoRig(calib, rectified_input=rectified_input)
         self.independent = bool(independent)
+        own_detector = detector is None
         if detector is None:
             from .perception import HandDetector
 
@@ -162,6 +273,11 @@ class Tracker:
         elif not isinstance(detector, (tuple, list)):
             detector = (detector, detector)
         self.detectors = tuple(detector)
+        self.segmenter = None
+        if self.settings.segmentation == "depth" and own_detector:
+            st = self.settings.stereo
+            self.segmenter = DepthSegmenter(self.rig, self.settings.depth_factor, st.z_min_m, st.z_max_m,
+                                            self.settings.detector_work_width)
         self._lock = threading.Lock()
         self.reset()
 
@@ -172,6 +288,8 @@ class Tracker:
         for d in self.detectors:
             if hasattr(d, "reset"):
                 d.reset()
+        if getattr(self, "segmenter", None) is not None:
+            self.segmenter.hist = None
 
     # --- per frame ---------------------------------------------------------------------------------------------
     def process(self, left, right, t: float | None = None, frame: int | None = None) -> FrameResult:
@@ -186,10 +304,24 @@ class Tracker:
                 for d in self.detectors:
                     if hasattr(d, "reset"):
                         d.reset()
+                if self.segmenter is not None:
+                    self.segmenter.hist = None
             timings = {}
             t0 = time.perf_counter()
-            hl = self._detect(0, left, timings)
-            hr = self._detect(1, right, timings)
+            hl = hr = None
+            if self.segmenter is not None:
+                ms = self.segmenter.masks(left, right)
+                timings["segment"] = (time.perf_counter() - t0) * 1000.0
+                if ms is not None:
+                    t_f = time.perf_counter()
+                    hl = list(self.detectors[0].hands_from_mask(ms[0]) or [])
+                    hr = list(self.detectors[1].hands_from_mask(ms[1]) or [])
+                    timings["features"] = (time.perf_counter() - t_f) * 1000.0
+                    if not hl or not hr:
+                        hl = hr = None
+            if hl is None:  # colour-only perception (also when nothing near was found)
+                hl = self._detect(0, left, timings)
+                hr = self._detect(1, right, timings)
             t1 = time.perf_counter()
             stereo = []
             pairs = associate(self.rig, hl, hr, self.settings.stereo)

@@ -1,0 +1,43 @@
+"""Depth-gated segmentation: the colour model is learnt from what is near, so a skin-coloured wall far behind the
+hand is not segmented, and the tracker finds the hand end to end (real perception, procedural stereo pair)."""
+
+import cv2
+import numpy as np
+
+from blender_handar.commands.bench import SKIN_BGR, background, hand_template, ideal_rig, planar_hand_pair, \
+    pose_matrix
+from blender_handar.stereo import StereoRig
+from blender_handar.tracker import DepthSegmenter, Tracker, TrackerSettings
+
+
+def scene():
+    cal = ideal_rig()
+    bg = background(640, 480, 0)
+    rng = np.random.default_rng(5)
+    wall = np.clip(np.array(SKIN_BGR, np.float32) * (1 + 0.05 * rng.normal(size=(480, 200, 1))), 0, 255)
+    bg[:, 440:640] = wall.astype(np.uint8)          # a skin-coloured door on the right, far away (bg shifts 8 px)
+    T = pose_matrix([-0.05, 0.0, 0.45], 10, 15, 0)
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template(), bg=bg)
+    return cal, left, right, truth
+
+
+def test_depth_gated_masks_keep_the_hand_and_drop_the_far_wall():
+    cal, left, right, truth = scene()
+    seg = DepthSegmenter(StereoRig(cal))
+    ml, mr = seg.masks(left, right)
+    # hand pixels: the rendered hand region (where the views differ from the background)
+    u, v = (600 * truth["palm_center_m"][:2] / truth["palm_center_m"][2] + [320, 240]).astype(int)
+    assert ml[v - 10:v + 10, u - 10:u + 10].mean() > 200           # the palm is in the mask
+    assert ml[:, 560:].mean() < 10 and mr[:, 560:].mean() < 10      # the wall is not
+    # the tracker (depth segmentation, default) reports the anchor with a pose
+    tr = Tracker(cal, TrackerSettings())
+    a = tr.process(left, right, 0.0).anchor
+    assert a is not None and a.camera_from_palm is not None
+    assert np.linalg.norm(np.array(a.palm_center_m) - truth["palm_center_m"]) < 0.03
+
+
+def test_nothing_near_gives_no_masks():
+    cal = ideal_rig()
+    bg = background(640, 480, 1)
+    seg = DepthSegmenter(StereoRig(cal))
+    assert seg.masks(bg, np.roll(bg, -8, axis=1)) is None
