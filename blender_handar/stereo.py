@@ -30,7 +30,7 @@ class StereoSettings:
     tip_depth_window_m: float = 0.12  # a fingertip's depth must be this close to the palm's
     dense_palm_px: float = 14.0     # dense palm disparity: working resolution, in pixels across the palm radius
     dense_window: int = 7           # ZNCC window (pixels at dense_scale), odd
-    dense_residual_px: float = 6.0  # >0: warp the right view by a prior plane from the outlines, search +- this
+    dense_residual_px: float = 0.0  # >0: warp the right view by a prior plane from the outlines, search +- this
     dense_search_px: float = 14.0   # +- disparity search around the palm centres' disparity (full-res px)
     dense_min_zncc: float = 0.85
     dense_min_texture: float = 4.0  # grey-level standard deviation in a window below which a pixel is not used
