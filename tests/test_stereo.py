@@ -110,9 +110,11 @@ def test_dense_palm_plane_through_a_rotated_rig_is_reported_unrectified():
     left, right, truth = planar_hand_pair(cal, T, template=hand_template())
     hl, hr = truth_hands(cal, truth)
     pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
-    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings(outline_erode_px=1, **FLAT_HAND))
+    # the textured palm disc is exact on this flat hand, so the check is sharp: R1 here is a ~2 deg rotation
+    sh = stereo_hand(rig, hl, hr, pl, pr, left, right, StereoSettings(plane_source="palm", **FLAT_HAND))
     n = unrectify_points(sh.plane_normal, rig.R1)
-    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 2.0
+    assert np.degrees(np.arccos((np.trace(rig.R1) - 1) / 2)) > 1.5
+    assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 1.0
     assert np.linalg.norm(unrectify_points(sh.palm_center, rig.R1) - truth["palm_center_m"]) < 0.003
 
 
