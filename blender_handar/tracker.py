@@ -258,6 +258,7 @@ class Tracker:
     def __init__(self, calib, settings: TrackerSettings | None = None, rectified_input: bool = False,
                  independent: bool = False, detector=None):
         self.settings = settings or TrackerSettings()
+        self.settings.stereo.palm_faces_camera = self.settings.palm_faces_camera  # one setting for both
         self.rig = StereoRig(calib, rectified_input=rectified_input)
         self.independent = bool(independent)
         own_detector = detector is None
