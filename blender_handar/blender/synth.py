@@ -170,12 +170,24 @@ class Renderer:
             sc.render.engine = engine
         return out
 
-    def _finish(self, rgba, bg, labels, fp, frame, view):
+    def _exposure(self, rgba, labels, fp) -> float:
+        """Auto-exposure on the hands, like a webcam metering the subject: the gain that brings the median luma
+        of the rendered hand pixels (left view) to the frame's target (lower for darker skin)."""
+        hand = (rgba[..., 3] > 200) & ((labels == LABELS["left"]) | (labels == LABELS["right"]))
+        if hand.sum() < 30:
+            return 1.0
+        b, g, r = (rgba[..., i][hand].astype(np.float32) for i in range(3))
+        median = float(np.median(0.114 * b + 0.587 * g + 0.299 * r))
+        skin = fp.hands[0].skin if fp.hands else 0
+        target = fp.light.get("target_y", 120.0) - 30.0 * skin / (len(SP.SKIN_TONES) - 1)
+        return float(np.clip(target / max(median, 1.0), 0.6, 2.2))
+
+    def _finish(self, rgba, bg, labels, fp, frame, view, exposure: float = 1.0):
         import cv2
 
         o = self.o
         a = rgba[..., 3:4].astype(np.float32) / 255.0
-        img = rgba[..., :3].astype(np.float32) * a + bg.astype(np.float32) * (1.0 - a)
+        img = rgba[..., :3].astype(np.float32) * (a * exposure) + bg.astype(np.float32) * (1.0 - a)
         img *= fp.light["gain"]
         img *= np.array(fp.light["wb"], np.float32)[None, None, :]
         if self._maps is not None:
@@ -302,9 +314,10 @@ class Renderer:
                     r = self._render_pair(tmp, fp)
                     bl, br, _ = self._background(fp.background)
                     imgs, labels = {}, {}
+                    exposure = self._exposure(r["left"], _labels_from_ids(r["id_left"]), fp)
                     for view, bg in (("left", bl), ("right", br)):
                         lab = _labels_from_ids(r["id_" + view])
-                        img, lab = self._finish(r[view], bg, lab, fp, i, view)
+                        img, lab = self._finish(r[view], bg, lab, fp, i, view, exposure)
                         imgs[view], labels[view] = img, lab
                     writer.add(imgs["left"], imgs["right"])
                     if o.masks:
