@@ -41,8 +41,8 @@ class StereoSettings:
     #                                   grab): fingertip depths only, a fraction of the work
     center_from_tip_r: float = 3.7  # open hand: palm centre this many palm radii from the far end (0: off)
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
-    plane_source: str = "both"      # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
-    outline_depth_m: float = 0.006  # outline (mid-plane) -> palm front surface, towards the camera
+    plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
+    outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
     palm_faces_camera: bool = True
     dense_outline_px: float = 16.0  # outline disparity: working resolution in pixels across the palm radius
     outline_max_r: float = 0.0      # outline samples within this many palm radii of the palm centre (0: all)
