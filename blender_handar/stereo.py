@@ -712,7 +712,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                 r3 = scale_r * center[2] / rig.f
                 if top is not None:
                     along = float((top - center) @ axis)
-                    if along > 2.5 * r3:
+                    if 2.5 * r3 < along < (settings.center_from_tip_r + 1.0) * r3:  # a plausible far end only
                         center = center + (along - settings.center_from_tip_r * r3) * axis
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
     tips_r = rig.rectify_points("right", _pts(hr, "fingertips"))

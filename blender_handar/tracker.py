@@ -221,7 +221,12 @@ class DepthSegmenter:
         near = cv2.morphologyEx(near, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         far = (cv2.dilate(near, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
         ycc = cv2.cvtColor(ll, cv2.COLOR_BGR2YCrCb)
-        hn = cv2.calcHist([ycc], [1, 2], near, [32, 32], [0, 256, 0, 256])
+        # learn from the confident inside of the near region (block matching fattens objects onto their
+        # background by about half a window)
+        core = cv2.erode(near, np.ones((5, 5), np.uint8))
+        if core.sum() < 0.3 * near.sum():
+            core = near
+        hn = cv2.calcHist([ycc], [1, 2], core, [32, 32], [0, 256, 0, 256])
         hf = cv2.calcHist([ycc], [1, 2], far, [32, 32], [0, 256, 0, 256])
         hn = cv2.GaussianBlur(hn, (3, 3), 0) / max(float(hn.sum()), 1.0)
         hf = cv2.GaussianBlur(hf, (3, 3), 0) / max(float(hf.sum()), 1.0)
