@@ -69,6 +69,13 @@ class HandShape:
              "ring": (0.0094, 0.0084, 0.0076, 0.0069), "little": (0.0084, 0.0074, 0.0067, 0.0061),
              "thumb": (0.0145, 0.0108, 0.0098, 0.0086)}
     cmc: tuple = (0.025, -0.027)   # thumb carpometacarpal joint (x, y)
+    # The model is laid out in construction coordinates; the palm frame origin is the centre of the largest circle
+    # inside the palm body's outline, which lies at (0, origin_y) there (measured by a distance transform of the
+    # outline: see tests/test_synth.py). Every point is shifted by -origin_y along y into the palm frame.
+    origin_y: float = 0.016
+
+    def offset(self) -> np.ndarray:
+        return np.array([0.0, self.origin_y * self.size, 0.0])
 
     @property
     def palm_width_m(self) -> float:
@@ -105,7 +112,7 @@ def skeleton(angles: np.ndarray, shape: HandShape | None = None) -> dict:
             cur = cur + d * L * s
             pts.append(cur)
             pal.append(p)
-        out[f] = (np.array(pts), np.array(pal), np.array(shape.radii[f]) * s)
+        out[f] = (np.array(pts) - shape.offset(), np.array(pal), np.array(shape.radii[f]) * s)
     spread, lift, th_mcp, th_ip = a[16:20]
     sr, lr = math.radians(spread), math.radians(lift)
     d = np.array([math.sin(sr) * math.cos(lr), math.cos(sr) * math.cos(lr), math.sin(lr)])
@@ -121,7 +128,7 @@ def skeleton(angles: np.ndarray, shape: HandShape | None = None) -> dict:
         cur = cur + d * L * s
         pts.append(cur)
         pal.append(q)
-    out["thumb"] = (np.array(pts), np.array(pal), np.array(shape.radii["thumb"]) * s)
+    out["thumb"] = (np.array(pts) - shape.offset(), np.array(pal), np.array(shape.radii["thumb"]) * s)
     return out
 
 
@@ -255,10 +262,10 @@ def _palm(mb: MeshBuilder, shape: HandShape, mat: int = 0, nu: int = 48, nv: int
         # thicker on the thumb side near the wrist (thenar) and a slightly cupped front
         z = zc + c * svv * np.ones_like(us)
         ring = np.stack([x, y, z], axis=1)
-        starts.append(mb.add_verts(ring))
+        starts.append(mb.add_verts(ring - shape.offset()))
     for i0, i1 in zip(starts, starts[1:]):
         mb.ring_strip(i0, i1, nu, mat)
-    back = mb.add_verts([0.0, yc, zc - c])
+    back = mb.add_verts(np.array([0.0, yc, zc - c]) - shape.offset())
     front = mb.add_verts([0.0, 0.0, 0.0])  # the palm centre (palm frame origin) is a vertex of the front surface
     mb.fan(starts[0], back, nu, mat, flip=True)
     mb.fan(starts[-1], front, nu, mat)
@@ -269,7 +276,7 @@ def _forearm(mb: MeshBuilder, shape: HandShape, sleeve: bool, mat_skin: int = 0,
     s = shape.size
     zc = -0.5 * shape.palm_thickness * s
     th = np.linspace(0, 2 * np.pi, ARM_RING, endpoint=False)
-    ys = np.array([-0.020, -0.045, -0.065, -0.095, -0.14, -0.19, -0.02 - length]) * s
+    ys = np.array([-0.020, -0.045, -0.065, -0.095, -0.14, -0.19, -0.02 - length]) * s - shape.origin_y * s
     rx = np.array([0.029, 0.029, 0.0285, 0.030, 0.0325, 0.034, 0.034]) * s
     rz = np.array([0.0130, 0.0140, 0.0160, 0.0190, 0.022, 0.024, 0.024]) * s
     starts = []
@@ -283,7 +290,7 @@ def _forearm(mb: MeshBuilder, shape: HandShape, sleeve: bool, mat_skin: int = 0,
     mb.fan(starts[0], top, ARM_RING, mat_skin)
     mb.fan(starts[-1], end, ARM_RING, mat_skin, flip=True)
     if sleeve:
-        sy = np.array([-0.11, -0.125, -0.16, -0.20, -0.02 - length - 0.01]) * s
+        sy = np.array([-0.11, -0.125, -0.16, -0.20, -0.02 - length - 0.01]) * s - shape.origin_y * s
         grow = 0.009 * s
         srx = np.interp(sy, ys[::-1], rx[::-1]) + grow
         srz = np.interp(sy, ys[::-1], rz[::-1]) + grow
@@ -380,7 +387,7 @@ def palm_points(angles: np.ndarray, shape: HandShape | None, side: str) -> dict:
     sk = skeleton(angles, shape)
     tips = np.array([sk[f][0][-1] for f in FINGERS])
     joints = {f: sk[f][0][1:] for f in FINGERS}
-    grab = np.array([0.0, 0.040, 0.030]) * shape.size
+    grab = np.array([0.0, 0.040, 0.030]) * shape.size - shape.offset()
     if side == "left":
         tips = mirror_points(tips)
         joints = {f: mirror_points(j) for f, j in joints.items()}

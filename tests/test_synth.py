@@ -61,6 +61,16 @@ def test_palm_frame_definition_in_the_hand_model():
     assert tips_r[0, 0] > 0.03 and tips_l[0, 0] < -0.03  # +X points to the thumb on a right hand
     assert np.allclose(tips_l[:, 1:], tips_r[:, 1:])
     assert 0.075 <= shape.palm_width_m <= 0.095
+    # the origin is the centre of the largest circle inside the palm body's outline
+    mb = G.MeshBuilder()
+    G._palm(mb, shape)
+    pv = mb.result()[0][:, :2]
+    scale = 4000.0
+    img = np.zeros((800, 800), np.uint8)
+    cv2.fillConvexPoly(img, cv2.convexHull(((pv + 0.1) * scale).astype(np.int32)), 255)
+    dist = cv2.distanceTransform(img, cv2.DIST_L2, 5)
+    near = np.argwhere(dist >= dist.max() - 1.0) / scale - 0.1  # (y, x) of the centres within 0.25 mm of the best
+    assert np.min(np.hypot(near[:, 0], near[:, 1])) < 0.0015
     # topology never depends on the posture
     for key in P.POSTURE_KEYS:
         v2, f2, _ = G.hand_mesh(P.angles(key), shape, "left", sleeve=True)
