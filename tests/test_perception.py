@@ -201,7 +201,7 @@ def _bench():
 
 def test_real_photos_accuracy_and_no_faces():
     r = _bench().eval_real()
-    assert r["count_acc"] >= 0.83, r["count_acc"]      # target 0.90: gap reported in docs/perception.md
+    assert r["count_acc"] >= 0.91, r["count_acc"]      # target 0.90 (leave-one-out 0.875: docs/perception.md)
     assert r["posture_acc"] >= 0.91, r["posture_acc"]  # target 0.95
     assert r["largest_ok"] >= 22
     # one hand per photo: any other reported hand (a face, a neck, a sofa) is a false hand
@@ -210,4 +210,4 @@ def test_real_photos_accuracy_and_no_faces():
 
 def test_silhouettes_accuracy_subset():
     r = _bench().eval_sil(step=10)
-    assert r["acc"] >= 0.75, r["acc"]  # target 0.90: gap reported in docs/perception.md
+    assert r["acc"] >= 0.78, r["acc"]  # target 0.90: gap reported in docs/perception.md

@@ -29,9 +29,10 @@ TIP_MIN = 2.05       # a finger's far end is at least this far from the palm cen
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
 FINGER_WIDTH = 0.55  # one finger's width in palm radii (touching fingers count by width)
 THUMB_TIP_MIN = 1.8  # reach needed by a finger sticking out sideways (the thumb)
-THUMB_ANGLE = 50.0   # degrees from the hand axis beyond which a finger counts as "sideways"
+THUMB_ANGLE = 45.0   # degrees from the hand axis beyond which a finger counts as "sideways"
 MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this
 GROUP_WIDTH = 0.45   # width of one finger within a group of touching fingers (4 together span ~ the palm)
+ROOT_SINGLE_MAX = 3.0  # the same on the innermost circle, where the roots of spread fingers merge
 SINGLE_MAX = 1.8     # an arc narrower than this many finger widths is one finger
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
@@ -189,6 +190,7 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
         n_arcs[q_, l_] += 1
     solid = n_arcs.max(axis=0) <= 1
     mid = min(1, len(radii) - 1)
+    root = np.zeros(k, int)
     for qi in range(len(radii)):
         cnt = np.zeros(k, int)
         for q_, l_, w_ in arcs:
@@ -199,9 +201,18 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
             elif solid[l_]:
                 # a solid block: measure it away from the knuckles (curled fingers bulge near the palm)
                 cnt[l_] += int(np.clip(round(w_ / min(fw_est, GROUP_WIDTH * r)), 2, 4)) if qi >= mid else 1
-            else:
+            elif qi >= mid:
                 cnt[l_] += int(np.clip(round(w_ / fw_est), 2, 4))
-        best = np.maximum(best, cnt)
+            else:  # near the palm, spread fingers still merge at their roots: only a clearly wide arc counts more
+                cnt[l_] += 1 if w_ < ROOT_SINGLE_MAX * fw_est else int(np.clip(round(w_ / fw_est), 2, 4))
+        if qi < mid:
+            root = cnt
+        else:
+            best = np.maximum(best, cnt)
+    # the innermost circle may add at most one finger to what the outer circles see (two spread fingers whose
+    # roots merge); more would be the palm's own bulge
+    if mid > 0:
+        best = np.where(root <= best + 1, np.maximum(best, root), best)
     return best
 
 
