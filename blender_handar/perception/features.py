@@ -176,42 +176,42 @@ def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: flo
         labs = seq[starts]
         width = (ends - starts) * (2 * math.pi * rho / n)
         keep = (labs > 0) & (width >= 0.18 * r)
-        arcs += [(qi, int(l_), float(w_)) for l_, w_ in zip(labs[keep], width[keep])]
+        arcs.append((np.full(int(keep.sum()), qi), labs[keep], width[keep]))
     best = np.zeros(k, int)
     if not arcs:
         return best
-    singles = [w_ for qi, _, w_ in arcs if qi >= 1 and w_ < 1.3 * fw]
+    aq = np.concatenate([x[0] for x in arcs])
+    al = np.concatenate([x[1] for x in arcs]).astype(np.intp)
+    aw = np.concatenate([x[2] for x in arcs])
+    if len(aw) == 0:
+        return best
+    singles = aw[(aq >= 1) & (aw < 1.3 * fw)]
     fw_est = float(np.clip(np.median(singles), 0.35 * r, 0.8 * r)) if len(singles) >= 2 else fw
     # a component that splits into several arcs somewhere (a V of spread fingers merging at the base) counts its
     # arcs, wide ones by the measured finger width; one that is a single solid block on every circle (fingers
     # held together) counts by its width in group-finger widths
-    n_arcs = np.zeros((len(radii), k), int)
-    for q_, l_, _ in arcs:
-        n_arcs[q_, l_] += 1
-    solid = n_arcs.max(axis=0) <= 1
-    mid = min(1, len(radii) - 1)
-    root = np.zeros(k, int)
-    for qi in range(len(radii)):
-        cnt = np.zeros(k, int)
-        for q_, l_, w_ in arcs:
-            if q_ != qi:
-                continue
-            if w_ < SINGLE_MAX * fw_est:
-                cnt[l_] += 1
-            elif solid[l_]:
-                # a solid block: measure it away from the knuckles (curled fingers bulge near the palm)
-                cnt[l_] += int(np.clip(round(w_ / min(fw_est, GROUP_WIDTH * r)), 2, 4)) if qi >= mid else 1
-            elif qi >= mid:
-                cnt[l_] += int(np.clip(round(w_ / fw_est), 2, 4))
-            else:  # near the palm, spread fingers still merge at their roots: only a clearly wide arc counts more
-                cnt[l_] += 1 if w_ < ROOT_SINGLE_MAX * fw_est else int(np.clip(round(w_ / fw_est), 2, 4))
-        if qi < mid:
-            root = cnt
-        else:
-            best = np.maximum(best, cnt)
-    # the innermost circle may add at most one finger to what the outer circles see (two spread fingers whose
-    # roots merge); more would be the palm's own bulge
+    nq = len(radii)
+    n_arcs = np.zeros((nq, k), int)
+    np.add.at(n_arcs, (aq, al), 1)
+    solid = (n_arcs.max(axis=0) <= 1)[al]
+    mid = min(1, nq - 1)
+    outer = aq >= mid
+    by_width = np.clip(np.round(aw / fw_est), 2, 4)
+    by_group = np.clip(np.round(aw / min(fw_est, GROUP_WIDTH * r)), 2, 4)
+    per = np.where(aw < SINGLE_MAX * fw_est, 1,
+                   np.where(solid,
+                            # a solid block: measured away from the knuckles (curled fingers bulge near the palm)
+                            np.where(outer, by_group, 1),
+                            # near the palm, spread fingers still merge at their roots: only a clearly wide arc
+                            # counts more there
+                            np.where(outer | (aw >= ROOT_SINGLE_MAX * fw_est), by_width, 1))).astype(int)
+    cnt = np.zeros((nq, k), int)
+    np.add.at(cnt, (aq, al), per)
+    best = cnt[mid:].max(axis=0)
     if mid > 0:
+        # the innermost circle may add at most one finger to what the outer circles see (two spread fingers whose
+        # roots merge); more would be the palm's own bulge
+        root = cnt[0]
         best = np.where(root <= best + 1, np.maximum(best, root), best)
     return best
 
@@ -331,9 +331,6 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                 if pieces is None:
                     pieces = np.zeros_like(m)
                 pieces[y_:y_ + h_, x_:x_ + w_][piece] = 1
-    ys, xs = np.nonzero(m)
-    pts = np.stack([xs, ys], 1).astype(np.float64)
-
     # 2. wrist direction: towards where the arm enters the picture
     wdir = None
     if entry is not None and np.hypot(*(entry[1] - c)) > 0.5 * r:
