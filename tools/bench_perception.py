@@ -299,13 +299,17 @@ def bench_speed(n_repeat: int = 5) -> dict:
 
     def timed(fn, items):
         wall, cpu = [], []
+        best = np.full(len(items), np.inf)
         for _ in range(n_repeat):
-            for it in items:
+            for i, it in enumerate(items):
                 t0, c0 = time.perf_counter(), time.process_time()
                 fn(it)
-                wall.append((time.perf_counter() - t0) * 1000)
+                dt = (time.perf_counter() - t0) * 1000
+                wall.append(dt)
                 cpu.append((time.process_time() - c0) * 1000)
-        return statistics.median(wall), float(np.percentile(wall, 90)), statistics.median(cpu)
+                best[i] = min(best[i], dt)
+        # best of the repeats per image, then the median over images: the usual way to see through other jobs
+        return statistics.median(wall), float(np.percentile(wall, 90)), statistics.median(cpu), float(np.median(best))
 
     out = {}
     det = HandDetector(use_faces=False)
@@ -360,8 +364,8 @@ def main(argv=None) -> int:
         sp = bench_speed()
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
         print(f"\n## Speed (640x480, cv2.setNumThreads(1), 24 photos x 5, load average {load:.1f} on {os.cpu_count()} cores)\n")
-        print(table(["stage", "median wall ms", "90th pct wall ms", "median CPU ms"],
-                    [[k, f"{v[0]:.2f}", f"{v[1]:.2f}", f"{v[2]:.2f}"] for k, v in sp.items()]))
+        print(table(["stage", "median wall ms", "90th pct wall ms", "median CPU ms", "median of best-of-5 ms"],
+                    [[k, f"{v[0]:.2f}", f"{v[1]:.2f}", f"{v[2]:.2f}", f"{v[3]:.2f}"] for k, v in sp.items()]))
         summary["speed_ms"] = {k: v[0] for k, v in sp.items()}
     if a.json:
         Path(a.json).write_text(json.dumps(summary, indent=2, default=float))
