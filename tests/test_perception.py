@@ -62,11 +62,12 @@ def test_five_with_thumb_and_handedness():
     hand = analyse_mask(mask_with(4, thumb=True))
     assert hand.extended_fingers == 5
     assert hand.thumb_index is not None and hand.fingertip_names[hand.thumb_index] == "thumb"
-    # thumb on the image left with the fingers up and the palm towards the camera: a right hand
+    # thumb on the image left with the fingers up and the palm towards the camera: a LEFT hand (the camera faces
+    # the user; verified on the synthetic GT: 195/198 correct on both sides, tools/bench_features.py)
     assert hand.fingertips[hand.thumb_index][0] < hand.palm_center[0]
-    assert hand.handedness == "right"
+    assert hand.handedness == "left"
     mirrored = analyse_mask(cv2.flip(mask_with(4, thumb=True), 1))
-    assert mirrored.handedness == "left"
+    assert mirrored.handedness == "right"
 
 
 def test_fingers_held_together_count_by_width():

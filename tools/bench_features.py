@@ -249,7 +249,10 @@ def summarise_synth(rows) -> dict:
             "palm_rel_med": float(np.median(rel)) if rel else float("nan"),
             "tip_med": float(np.median(tips)) if tips else float("nan"),
             "tip_p90": float(np.percentile(tips, 90)) if tips else float("nan"),
-            "hand_n": len(hd), "hand_ok": sum(r["handedness"] == r["side"] for r in hd)}
+            "hand_n": len(hd), "hand_ok": sum(r["handedness"] == r["side"] for r in hd),
+            "hand_by_side": {side: (sum(r["handedness"] == side for r in hd if r["side"] == side),
+                                    sum(1 for r in hd if r["side"] == side),
+                                    sum(1 for r in rows if r["side"] == side)) for side in ("left", "right")}}
 
 
 def print_synth(rows, label) -> None:
@@ -260,6 +263,8 @@ def print_synth(rows, label) -> None:
                 [[pct(s["count_ok"], s["n"]), pct(s["three_ok"], s["three_n"]), pct(s["posture_ok"], s["n"]),
                   f"{s['palm_med']:.1f} / {s['palm_p90']:.1f}", f"{s['palm_rel_med']:.2f}",
                   f"{s['tip_med']:.1f} / {s['tip_p90']:.1f}", pct(s["hand_ok"], s["hand_n"])]]))
+    print("\nHandedness by GT side (right / told / all hands; left = the anchor, palm towards the camera): " +
+          ", ".join(f"{k} {v[0]}/{v[1]}/{v[2]}" for k, v in s["hand_by_side"].items()))
     keys = sorted({r["key"] for r in rows})
     print()
     print(table(["posture key", "hands", "count ok", "posture ok", "palm err px (median)", "predicted counts"],

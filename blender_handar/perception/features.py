@@ -1,19 +1,29 @@
 """Hand features from a binary mask of one hand: palm circle, wrist direction, forearm cut, fingers (tips, count,
-thumb), valleys, handedness. Pure OpenCV/numpy; works at any resolution (the detector calls it on a reduced copy
-and scales the results back).
+thumb), valleys, handedness. Pure OpenCV/numpy; works at any resolution: the mask is cropped to the hand and
+resampled so that the palm radius is about ``WORK_RADIUS`` px (small masks are enlarged with smoothing), and the
+results are mapped back to the caller's pixels.
 
-Method (all lengths relative to the palm radius r, the largest inscribed circle from the distance transform):
+Method (every length is in palm radii r, r = the largest inscribed circle from the distance transform):
 
-1. Palm centre c and radius r = the distance-transform maximum (image borders count as "inside", so a hand cut
-   by the border keeps its palm circle).
-2. Wrist direction w: towards the blob's pixels on the image border (the arm enters from there), else towards the
-   widest protrusion (the forearm), else down. Pixels further than ``WRIST_CUT`` r along w are the forearm: cut.
-3. Fingers: the hand minus the disc of radius ``RING`` r leaves one component per finger or per group of touching
-   fingers (plus small bumps). A component is extended when its far end lies at least ``TIP_MIN`` r from c; a group
-   of touching fingers counts ``round(width / FINGER_WIDTH r)`` fingers — so an open hand with the fingers held
-   together still counts as four or five by the width it spans.
-4. Thumb: the outermost extended finger when it stands apart from the others by angle (or lies far to the side of
-   the hand axis); handedness follows from the thumb's side, assuming the palm faces the camera.
+1. Palm circle (c, r) = the distance-transform maximum (image borders count as background, so a forearm that
+   enters through a border is no wider than it is); when the arm enters through a border, the wide part farthest
+   from that entry is the palm.
+2. Body = the hand opened with a disc of radius ``OPEN_R`` r: single fingers (about 0.5 r wide) vanish, the palm,
+   the forearm and blocks of fingers held together stay. Wrist direction w: towards the arm's entry on the image
+   border, else towards the largest part of the body outside the disc of ``RING`` r (the forearm), else down.
+   Everything further than ``WRIST_CUT`` r along w is forearm.
+3. Fingers: (a) residual = hand minus body, keeping pixels at least ``SPLIT`` r away from the body (drops edge
+   slivers and separates spread fingers joined by webbing). A residual component is a finger when it sticks out
+   at least ``FINGER_LEN`` r from the body, is at least ``FINGER_ELONG`` times as long as it is wide, its tip lies
+   at least ``TIP_MIN`` r from c and it does not point back towards the wrist (``MAX_FINGER_ANGLE``); it counts
+   round(width / ``FINGER_WIDTH`` r) fingers. (b) A block of touching fingers: when the body reaches more than
+   ``BLOCK_START`` + ``BLOCK_LEN`` r from c along the finger direction, the part beyond ``BLOCK_START`` r is a block
+   of fingers held together and counts round(width / ``GROUP_WIDTH`` r) fingers (1-4).
+4. Thumb: the outermost tip when it stands apart from the others by more than 28 degrees (or a lone finger more
+   than 55 degrees from the hand axis); handedness follows from the thumb's side, assuming the palm faces the
+   camera (thumb on the image's left of the wrist->fingers axis -> left hand).
+5. Palm centre: the centre of the inscribed circle of the palm alone (the body without forearm and without a
+   finger block): the whole silhouette's maximum drifts towards the knuckles when the fingers are together.
 """
 
 from __future__ import annotations
@@ -24,16 +34,19 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-RING = 1.45          # palm disc removed before looking for fingers (in palm radii)
-TIP_MIN = 2.05       # a finger's far end is at least this far from the palm centre
+WORK_RADIUS = 12.0   # analysis scale: the mask is resampled so that the palm radius is about this many pixels
+RING = 1.45          # palm disc outside which the forearm is looked for (in palm radii)
+OPEN_R = 0.5         # radius of the opening disc that separates fingers from the body
+SPLIT = 0.2          # residual pixels nearer than this to the body are edge slivers / webbing
+FINGER_LEN = 0.5     # a finger sticks out at least this far from the body
+FINGER_ELONG = 0.9   # ... and is at least this many times as long as wide
+TIP_MIN = 1.5        # a fingertip lies at least this far from the palm centre
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
-FINGER_WIDTH = 0.55  # one finger's width in palm radii (touching fingers count by width)
-THUMB_TIP_MIN = 1.8  # reach needed by a finger sticking out sideways (the thumb)
-THUMB_ANGLE = 45.0   # degrees from the hand axis beyond which a finger counts as "sideways"
-MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this
-GROUP_WIDTH = 0.45   # width of one finger within a group of touching fingers (4 together span ~ the palm)
-ROOT_SINGLE_MAX = 3.0  # the same on the innermost circle, where the roots of spread fingers merge
-SINGLE_MAX = 1.8     # an arc narrower than this many finger widths is one finger
+FINGER_WIDTH = 0.55  # one finger's width (a residual component counts by its width)
+GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
+BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
+BLOCK_LEN = 0.9      # a block of touching fingers reaches at least this far beyond BLOCK_START
+MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this (degrees from the axis)
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
@@ -122,100 +135,6 @@ def _circular_runs(on: np.ndarray) -> list:
     return [((a + k) % n, b - a) for a, b in _runs(rot)]
 
 
-def _arc_fingers(lab: np.ndarray, j: int, c: np.ndarray, r: float, rho: float, fw: float) -> tuple[int, list]:
-    """Fingers of component ``j`` crossing the circle of radius ``rho``: one per arc, or more by its width."""
-    n = max(48, int(2 * math.pi * rho))
-    th = np.linspace(0, 2 * math.pi, n, endpoint=False)
-    x = np.round(c[0] + rho * np.cos(th)).astype(int)
-    y = np.round(c[1] + rho * np.sin(th)).astype(int)
-    H, W = lab.shape
-    ok = (x >= 0) & (y >= 0) & (x < W) & (y < H)
-    on = np.zeros(n, bool)
-    on[ok] = lab[y[ok], x[ok]] == j
-    total, arcs = 0, []
-    step = 2 * math.pi * rho / n
-    for a, ln in _circular_runs(on):
-        width = ln * step
-        if width < 0.18 * r:
-            continue
-        k = int(np.clip(np.floor(width / fw + 0.35), 1, 4))
-        total += k
-        arcs.append((a, ln, k, width))
-    return total, arcs
-
-
-_TRIG: dict = {}
-
-
-def _arc_counts(lab: np.ndarray, k: int, c: np.ndarray, r: float, radii, fw: float) -> np.ndarray:
-    """Per label, the largest (over the circles of radius ``radii`` * r) number of fingers crossing the circle: one
-    per arc, more when an arc is several finger widths wide. The finger width is measured on this hand when some
-    finger stands alone on an outer circle (fingers near the camera look wide next to the palm), else ``fw``."""
-    H, W = lab.shape
-    arcs = []  # (radius index, label, width)
-    for qi, q in enumerate(radii):
-        rho = q * r
-        n = max(48, int(2 * math.pi * rho))
-        cs = _TRIG.get(n)
-        if cs is None:
-            th = np.linspace(0, 2 * math.pi, n, endpoint=False)
-            cs = _TRIG[n] = (np.cos(th), np.sin(th))
-        x = np.round(c[0] + rho * cs[0]).astype(np.intp)
-        y = np.round(c[1] + rho * cs[1]).astype(np.intp)
-        ok = (x >= 0) & (y >= 0) & (x < W) & (y < H)
-        seq = np.zeros(n, np.int32)
-        seq[ok] = lab[y[ok], x[ok]]
-        if not seq.any():
-            continue
-        z = np.nonzero(seq == 0)[0]
-        if len(z):
-            seq = np.roll(seq, -int(z[0]))
-        chg = np.nonzero(np.diff(seq))[0] + 1
-        starts = np.concatenate([[0], chg])
-        ends = np.concatenate([chg, [n]])
-        labs = seq[starts]
-        width = (ends - starts) * (2 * math.pi * rho / n)
-        keep = (labs > 0) & (width >= 0.18 * r)
-        arcs.append((np.full(int(keep.sum()), qi), labs[keep], width[keep]))
-    best = np.zeros(k, int)
-    if not arcs:
-        return best
-    aq = np.concatenate([x[0] for x in arcs])
-    al = np.concatenate([x[1] for x in arcs]).astype(np.intp)
-    aw = np.concatenate([x[2] for x in arcs])
-    if len(aw) == 0:
-        return best
-    singles = aw[(aq >= 1) & (aw < 1.3 * fw)]
-    fw_est = float(np.clip(np.median(singles), 0.35 * r, 0.8 * r)) if len(singles) >= 2 else fw
-    # a component that splits into several arcs somewhere (a V of spread fingers merging at the base) counts its
-    # arcs, wide ones by the measured finger width; one that is a single solid block on every circle (fingers
-    # held together) counts by its width in group-finger widths
-    nq = len(radii)
-    n_arcs = np.zeros((nq, k), int)
-    np.add.at(n_arcs, (aq, al), 1)
-    solid = (n_arcs.max(axis=0) <= 1)[al]
-    mid = min(1, nq - 1)
-    outer = aq >= mid
-    by_width = np.clip(np.round(aw / fw_est), 2, 4)
-    by_group = np.clip(np.round(aw / min(fw_est, GROUP_WIDTH * r)), 2, 4)
-    per = np.where(aw < SINGLE_MAX * fw_est, 1,
-                   np.where(solid,
-                            # a solid block: measured away from the knuckles (curled fingers bulge near the palm)
-                            np.where(outer, by_group, 1),
-                            # near the palm, spread fingers still merge at their roots: only a clearly wide arc
-                            # counts more there
-                            np.where(outer | (aw >= ROOT_SINGLE_MAX * fw_est), by_width, 1))).astype(int)
-    cnt = np.zeros((nq, k), int)
-    np.add.at(cnt, (aq, al), per)
-    best = cnt[mid:].max(axis=0)
-    if mid > 0:
-        # the innermost circle may add at most one finger to what the outer circles see (two spread fingers whose
-        # roots merge); more would be the palm's own bulge
-        root = cnt[0]
-        best = np.where(root <= best + 1, np.maximum(best, root), best)
-    return best
-
-
 def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
     """(run length, point) of the widest single run of hand pixels within a thin band along a true image border:
     one wide run is the wrist or forearm entering the picture; fingers cut by a border give several thin runs.
@@ -258,37 +177,110 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
     return best[:2]
 
 
-def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | None:
-    """Features of the single hand in ``mask`` (non-zero = hand; the largest component is used).
-
-    ``mask`` may be a crop of a larger image: ``offset`` (x0, y0) is its position and ``image_size`` (w, h) the
-    size of the whole image, so that only the true image borders count as the place the arm enters."""
-    m = (np.asarray(mask) > 0).astype(np.uint8)
-    if m.ndim != 2 or m.shape[0] < 3 or m.shape[1] < 3 or not m.any():
-        return None
-    H, W = m.shape
-    ox, oy = offset
-    iw, ih = image_size if image_size is not None else (W, H)
+def _component(m: np.ndarray):
+    """(filled mask of the largest component with the small pieces right next to it, pieces mask or None, raw
+    label data) — holes are filled; returns None when nothing usable is left."""
     n, lab, stats, cents = cv2.connectedComponentsWithStats(m, connectivity=8)
-    main = 1
-    if n > 2:
-        main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        m = (lab == main).astype(np.uint8)
-    # fill holes
-    cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if n < 2:
+        return None
+    main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    mm = (lab == main).astype(np.uint8) if n > 2 else m
+    cs, _ = cv2.findContours(mm, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
         return None
     cnt = max(cs, key=cv2.contourArea)
-    raw_area = float(m.sum())
-    m = np.zeros_like(m)
-    cv2.drawContours(m, [cnt], -1, 1, -1)
+    raw_area = float(mm.sum())
+    filled = np.zeros_like(mm)
+    cv2.drawContours(filled, [cnt], -1, 1, -1)
+    return filled, raw_area, (n, lab, stats, cents, main)
+
+
+def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | None:
+    """Features of the single hand in ``mask`` (non-zero = hand; the largest component is used, with small pieces
+    right next to it, e.g. fingertips cut off by an occluder).
+
+    ``mask`` may be a crop of a larger image: ``offset`` (x0, y0) is its position and ``image_size`` (w, h) the
+    size of the whole image, so that only the true image borders count as the place the arm enters. The mask is
+    cropped to the hand and resampled so that the palm radius is about ``WORK_RADIUS`` pixels (small masks are
+    enlarged with smoothing, big ones reduced), so the rules below see the same shape at any input resolution."""
+    m = np.asarray(mask)
+    if m.ndim == 3:
+        m = m.max(axis=2)
+    if m.ndim != 2 or m.shape[0] < 3 or m.shape[1] < 3:
+        return None
+    m = (m > 0).astype(np.uint8)
+    nz = cv2.findNonZero(m)
+    if nz is None or len(nz) < 6:
+        return None
+    H0, W0 = m.shape
+    ox, oy = offset
+    iw, ih = image_size if image_size is not None else (W0, H0)
+    x, y, w, h = cv2.boundingRect(nz)
+    g = 2
+    x0, y0, x1, y1 = max(0, x - g), max(0, y - g), min(W0, x + w + g), min(H0, y + h + g)
+    m = m[y0:y1, x0:x1]
+    ox, oy = ox + x0, oy + y0
+    # palm radius at the input scale (on a reduced copy when the crop is big)
+    f = max(1, int(math.ceil(max(m.shape) / 160.0)))
+    q = m if f == 1 else (cv2.resize(m * 255, (max(3, m.shape[1] // f), max(3, m.shape[0] // f)),
+                                     interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
+    r_in = float(cv2.distanceTransform(cv2.copyMakeBorder(q, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
+                                       cv2.DIST_L2, 3).max()) * f
+    if r_in < 1.0:
+        return None
+    s = float(np.clip(WORK_RADIUS / r_in, 1.0 / 16, 6.0))
+    if 0.8 <= s <= 1.25:
+        s = 1.0
+    if s != 1.0:
+        nw, nh = max(3, int(round(m.shape[1] * s))), max(3, int(round(m.shape[0] * s)))
+        if s > 1.0:
+            up = cv2.resize(m * 255, (nw, nh), interpolation=cv2.INTER_LINEAR)
+            k = 2 * int(round(0.5 * s)) + 1
+            up = cv2.GaussianBlur(up, (k, k), 0)
+            mn = (up >= 128).astype(np.uint8)
+        else:
+            mn = (cv2.resize(m * 255, (nw, nh), interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
+        sx, sy = nw / float(m.shape[1]), nh / float(m.shape[0])
+    else:
+        mn, sx, sy = m, 1.0, 1.0
+    # image border positions in the analysis frame
+    hand = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy)
+    if hand is None:
+        return None
+    if s != 1.0:
+        hand = _rescale(hand, sx, sy)
+    hand.details["scale"] = (sx, sy)
+    return hand
+
+
+def _rescale(hand: Hand, sx: float, sy: float) -> Hand:
+    """Analysis frame -> input frame (pixel centres map exactly: u_in = (u + 0.5) / sx - 0.5)."""
+    tf = lambda p: ((p[0] + 0.5) / sx - 0.5, (p[1] + 0.5) / sy - 0.5)  # noqa: E731
+    x, y, w, h = hand.bbox
+    x0, y0 = tf((x, y))
+    out = Hand(contour=np.round((hand.contour.astype(np.float64) + 0.5) / np.array([sx, sy]) - 0.5).astype(np.int32),
+               bbox=(int(round(x0)), int(round(y0)), max(1, int(round(w / sx))), max(1, int(round(h / sy)))),
+               area=hand.area / (sx * sy), palm_center=tf(hand.palm_center), palm_radius=hand.palm_radius / sx,
+               fingertips=[tf(p) for p in hand.fingertips], fingertip_names=list(hand.fingertip_names),
+               thumb_index=hand.thumb_index, valleys=[tf(p) for p in hand.valleys],
+               extended_fingers=hand.extended_fingers, posture=hand.posture, confidence=hand.confidence,
+               handedness=hand.handedness, direction=hand.direction,
+               wrist=None if hand.wrist is None else tf(hand.wrist), score=hand.score, details=dict(hand.details))
+    return out
+
+
+def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand | None:
+    comp = _component(m)
+    if comp is None:
+        return None
+    m, raw_area, (n, lab, stats, cents, main) = comp
     area0 = float(m.sum())
     hole_frac = 1.0 - raw_area / max(area0, 1.0)
     if area0 < 20:
         return None
-
-    # the image border counts as background here, so the forearm entering from a border is no wider than it is
-    # and the palm (the widest part of the hand) wins
+    H, W = m.shape
+    # 1. palm circle: distance-transform maximum (the image border counts as background, so the forearm
+    # entering from a border is no wider than it is and the palm — the widest part of the hand — wins)
     dt = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2, 3)
     dt = dt[1:-1, 1:-1]
     _, r, _, cmax = cv2.minMaxLoc(dt)
@@ -296,7 +288,7 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
     if r < 1.5:
         return None
     c = np.array(cmax, np.float64)
-    entry = _arm_entry(m, r, ox, oy, iw, ih)
+    entry = _arm_entry(m, r, int(round(ox)), int(round(oy)), int(round(iw)), int(round(ih)))
     if entry is not None:
         # the palm is the wide part farthest from where the arm enters the picture (not the forearm near the
         # camera, which can be as wide as the palm)
@@ -312,13 +304,12 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                 if best is None or d_entry > best[0]:
                     best = (d_entry, pc, float(rv))
             c, r = best[1], best[2]
-
     pieces = None
     if n > 2:
         # pieces cut off the hand (fingers behind the other hand's finger, a gap in the mask) that lie right next
         # to it and within finger reach of the palm belong to it
-        g = max(1, int(round(0.35 * r)))
-        near = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * g + 1, 2 * g + 1)))
+        gp = max(1, int(round(0.35 * r)))
+        near = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * gp + 1, 2 * gp + 1)))
         for j in range(1, n):
             if j == main or stats[j, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r:
                 continue
@@ -331,120 +322,136 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                 if pieces is None:
                     pieces = np.zeros_like(m)
                 pieces[y_:y_ + h_, x_:x_ + w_][piece] = 1
-    # 2. wrist direction: towards where the arm enters the picture
+
+    # 2. body = the hand opened with a disc of OPEN_R r: single fingers vanish, the palm, the forearm and blocks
+    # of fingers held together stay; the residual holds the fingers
+    ko = max(1, int(round(OPEN_R * r)))
+    body = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ko + 1, 2 * ko + 1)))
+    gx = np.arange(W, dtype=np.float32) - np.float32(c[0])
+    gy = np.arange(H, dtype=np.float32) - np.float32(c[1])
+
+    # wrist direction: towards where the arm enters the picture, else the widest part of the body beyond the
+    # palm disc (the forearm), else down
     wdir = None
     if entry is not None and np.hypot(*(entry[1] - c)) > 0.5 * r:
         wdir = _unit(entry[1] - c)
-    ys, xs = np.nonzero(m)
-    pts = np.stack([xs, ys], 1).astype(np.float64)
-    rel = pts - c
-    dist = np.hypot(rel[:, 0], rel[:, 1])
     if wdir is None:
-        # widest protrusion beyond the ring = forearm, if it is wide
-        out = dist > RING * r
+        d2 = gx[None, :] ** 2 + gy[:, None] ** 2
+        outb = (body > 0) & (d2 > (RING * r) ** 2)
         best = None
-        if out.any():
-            pm = np.zeros_like(m)
-            pm[ys[out], xs[out]] = 1
-            k, lab2, st2, cen2 = cv2.connectedComponentsWithStats(pm, connectivity=8)
+        if outb.any():
+            k, lab2, st2, cen2 = cv2.connectedComponentsWithStats(outb.astype(np.uint8), connectivity=8)
             for j in range(1, k):
-                a = st2[j, cv2.CC_STAT_AREA]
-                sel = lab2[ys, xs] == j
-                far = dist[sel].max()
-                width = a / max(far - RING * r, 1.0)
-                if width > 1.15 * r and far > 2.0 * r and (best is None or a > best[0]):
+                a = float(st2[j, cv2.CC_STAT_AREA])
+                if a > 0.6 * r * r and (best is None or a > best[0]):
                     best = (a, cen2[j])
         wdir = _unit(best[1] - c) if best is not None else np.array([0.0, 1.0])
     fdir = -wdir
+    along = gx[None, :] * np.float32(wdir[0]) + gy[:, None] * np.float32(wdir[1])   # towards the wrist
+    handside = along <= WRIST_CUT * r
 
-    # cut the forearm
-    along = rel @ wdir
-    keep = along <= WRIST_CUT * r
-    hand_m = np.zeros_like(m)
-    hand_m[ys[keep], xs[keep]] = 1
-    k, lab3, st3, _ = cv2.connectedComponentsWithStats(hand_m, connectivity=8)
-    if k > 2:
-        cl = lab3[int(c[1]), int(c[0])]
-        if cl == 0:
-            cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
-        keep_m = (lab3 == cl).astype(np.uint8)
-        if pieces is not None:
-            keep_m |= hand_m & pieces
-        hand_m = keep_m
-    ys, xs = np.nonzero(hand_m)
-    pts = np.stack([xs, ys], 1).astype(np.float64)
-    rel = pts - c
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    wrist = c + wdir * WRIST_CUT * r
-
-    # 3. fingers: components beyond the palm disc that reach far enough; their finger count is the largest number
-    # of finger-wide arcs they cut on circles of a few radii (touching fingers count by the width they span)
-    out = dist > RING * r
+    # 3a. single fingers (or a few touching ones): residual pixels at least SPLIT r away from the body (this
+    # drops slivers along the edge and separates spread fingers joined by webbing)
+    dfb = cv2.distanceTransform((1 - body).astype(np.uint8), cv2.DIST_L2, 3)
+    res = (m > 0) & (body == 0) & handside & (dfb >= SPLIT * r)
     fingers = []
     protrusions = []
-    if out.any():
-        pm = np.zeros_like(hand_m)
-        pm[ys[out], xs[out]] = 1
-        k, lab4, st4, _ = cv2.connectedComponentsWithStats(pm, connectivity=8)
+    ys, xs = np.nonzero(res)
+    if len(ys):
+        k, lab4, st4, _ = cv2.connectedComponentsWithStats(res.astype(np.uint8), connectivity=8)
         labs = lab4[ys, xs]
-        dtip = np.zeros(k)
-        np.maximum.at(dtip, labs, dist)
-        good = np.zeros(k, bool)
-        # far end of each component and its angle from the hand axis: a thumb sticks out sideways and reaches
-        # less far from the palm centre than the other fingers, so it gets a lower reach threshold
-        itip = np.zeros(k, np.intp)
-        order_ = np.lexsort((dist, labs))
+        dd = dfb[ys, xs]
+        rx, ry = xs - c[0], ys - c[1]
+        dc = np.hypot(rx, ry)
+        length = np.zeros(k)
+        np.maximum.at(length, labs, dd)
+        order_ = np.lexsort((dc, labs))
         last = np.r_[np.nonzero(np.diff(labs[order_]))[0], len(order_) - 1]
+        itip = np.zeros(k, np.intp)
         itip[labs[order_][last]] = order_[last]
-        tv = rel[itip]
-        ang_ = np.abs(np.arctan2(fdir[0] * tv[:, 1] - fdir[1] * tv[:, 0], tv @ fdir))
-        side = ang_ > math.radians(THUMB_ANGLE)
-        reach = np.where(side, THUMB_TIP_MIN, TIP_MIN) * r
-        reach[ang_ > math.radians(MAX_FINGER_ANGLE)] = np.inf  # towards the wrist: a corner of the cut, no finger
-        good[1:] = (st4[1:, cv2.CC_STAT_AREA] >= MIN_COMPONENT * r * r) & (dtip[1:] >= reach[1:])
-        protrusions = [(round(float(dtip[j] / r), 2), round(math.degrees(float(ang_[j]))), round(float(st4[j, 4] / r / r), 2))
-                       for j in range(1, k) if st4[j, 4] >= MIN_COMPONENT * r * r]
-        if good.any():
-            nf = _arc_counts(lab4, k, c, r, [RING + 0.15, RING + 0.45, RING + 0.8], FINGER_WIDTH * r)
-            for j in np.nonzero(good)[0]:
-                sel = np.nonzero(labs == j)[0]
-                i_tip = sel[int(np.argmax(dist[sel]))]
-                tipv = rel[i_tip]
-                n_j = int(max(1, min(5, nf[j])))
-                if n_j >= 2 and float(_unit(tipv) @ wdir) > 0.5:
-                    continue  # wide and pointing along the wrist: forearm
-                width = float(st4[j, cv2.CC_STAT_AREA]) / max(float(dtip[j]) - RING * r, 1.0)
-                fingers.append({"n": n_j, "tip": pts[i_tip], "dtip": float(dtip[j]), "width": width, "idx": sel,
-                                "angle": _ang(fdir, tipv)})
-    # split groups of touching fingers into separate tips by angle
-    tips, names, angles = [], [], []
-    for f in sorted(fingers, key=lambda f: f["angle"]):
-        if f["n"] == 1:
-            tips.append(f["tip"]); names.append("finger"); angles.append(f["angle"])
-            continue
-        sel = f["idx"]
-        far = sel[dist[sel] > f["dtip"] - 0.8 * r]
-        far = far[:: max(1, len(far) // 200)]
-        rv = rel[far]
-        a_ = np.arctan2(fdir[0] * rv[:, 1] - fdir[1] * rv[:, 0], fdir[0] * rv[:, 0] + fdir[1] * rv[:, 1])
-        lo, hi = float(a_.min()), float(a_.max())
-        edges = np.linspace(lo, hi + 1e-6, f["n"] + 1)
-        for q in range(f["n"]):
-            s = (a_ >= edges[q]) & (a_ < edges[q + 1])
-            if s.any():
-                i = far[s][int(np.argmax(dist[far[s]]))]
-                tips.append(pts[i]); names.append("fingers"); angles.append(_ang(fdir, rel[i]))
-            else:
-                tips.append(f["tip"]); names.append("fingers"); angles.append(f["angle"])
-    count = int(min(5, sum(f["n"] for f in fingers)))
-    tips, names, angles = tips[:5], names[:5], angles[:5]
+        for j in range(1, k):
+            a = float(st4[j, cv2.CC_STAT_AREA])
+            L = float(length[j])
+            i = int(itip[j])
+            tv = np.array([rx[i], ry[i]])
+            ang = abs(_ang(fdir, tv))
+            width = a / max(L - SPLIT * r, 0.5)
+            if a < MIN_COMPONENT * r * r:
+                continue
+            protrusions.append((round(L / r, 2), round(float(dc[i] / r), 2), round(math.degrees(ang)),
+                                round(width / r, 2)))
+            if L < FINGER_LEN * r or dc[i] < TIP_MIN * r or ang > math.radians(MAX_FINGER_ANGLE):
+                continue
+            if L < FINGER_ELONG * width:
+                continue  # short and wide: a knuckle or a bulge, not a finger
+            fingers.append({"n": 1, "tip": np.array([xs[i], ys[i]], np.float64), "dtip": float(dc[i]), "len": L,
+                            "width": width, "sel": np.nonzero(labs == j)[0], "kind": "residual",
+                            "angle": _ang(fdir, tv)})
+        pts_res = (xs, ys, rx, ry, dc)
+        # touching fingers count by width, in finger widths measured on this hand when two or more fingers stand
+        # apart (fingers are thinner relative to the palm on some hands), else FINGER_WIDTH
+        ws = sorted(f_["width"] for f_ in fingers)
+        fw = float(np.clip(np.mean(ws[:2]), 0.3 * r, FINGER_WIDTH * r)) if len(ws) >= 2 else FINGER_WIDTH * r
+        for f_ in fingers:
+            f_["n"] = int(np.clip(round(f_["width"] / fw), 1, 4))
+    # 3b. a block of fingers held together: the body reaching far beyond the palm along the hand axis; it counts
+    # by the width it spans
+    proj = -along  # towards the fingers
+    bsel = (body > 0) & handside & (proj >= BLOCK_START * r)
+    block = None
+    if bsel.any():
+        by, bx = np.nonzero(bsel)
+        bp = proj[by, bx]
+        reach = float(bp.max())
+        if reach >= (BLOCK_START + BLOCK_LEN) * r:
+            # width measured over the middle of the block (away from the knuckles and the rounded tips)
+            lo, hi = BLOCK_START * r + 0.25 * (reach - BLOCK_START * r), reach - 0.25 * (reach - BLOCK_START * r)
+            mid = (bp >= lo) & (bp <= hi)
+            width = float(mid.sum()) / max(hi - lo, 1.0)
+            nb = int(np.clip(round(width / (GROUP_WIDTH * r)), 1, 4))
+            rbx, rby = bx - c[0], by - c[1]
+            dcb = np.hypot(rbx, rby)
+            i = int(np.argmax(dcb))
+            block = {"n": nb, "tip": np.array([bx[i], by[i]], np.float64), "dtip": float(dcb[i]),
+                     "len": reach - BLOCK_START * r, "width": width, "kind": "block",
+                     "angle": _ang(fdir, np.array([rbx[i], rby[i]])), "pts": (bx, by, rbx, rby, dcb)}
+            fingers.append(block)
 
-    # 4. thumb and handedness
+    # tips: one per finger; a group of n touching fingers is split by angle into n tips
+    tips, names, angles = [], [], []
+    for fg in sorted(fingers, key=lambda f_: f_["angle"]):
+        if fg["n"] == 1:
+            tips.append(fg["tip"]); names.append("finger"); angles.append(fg["angle"])
+            continue
+        if fg["kind"] == "block":
+            px, py, prx, pry, pdc = fg["pts"]
+        else:
+            xs_, ys_, rx_, ry_, dc_ = pts_res
+            sel = fg["sel"]
+            px, py, prx, pry, pdc = xs_[sel], ys_[sel], rx_[sel], ry_[sel], dc_[sel]
+        far = pdc > fg["dtip"] - 0.8 * r
+        px, py, prx, pry, pdc = px[far], py[far], prx[far], pry[far], pdc[far]
+        a_ = np.arctan2(fdir[0] * pry - fdir[1] * prx, fdir[0] * prx + fdir[1] * pry)
+        edges = np.linspace(float(a_.min()), float(a_.max()) + 1e-6, fg["n"] + 1)
+        for qk in range(fg["n"]):
+            s_ = (a_ >= edges[qk]) & (a_ < edges[qk + 1])
+            if s_.any():
+                ii = np.nonzero(s_)[0][int(np.argmax(pdc[s_]))]
+                tips.append(np.array([px[ii], py[ii]], np.float64)); names.append("fingers")
+                angles.append(float(a_[ii]))
+            else:
+                tips.append(fg["tip"]); names.append("fingers"); angles.append(fg["angle"])
+    count = int(min(5, sum(f_["n"] for f_ in fingers)))
+    if len(tips) > 5:
+        keep = sorted(np.argsort([-np.hypot(*(t - c)) for t in tips])[:5])
+        tips, names, angles = [tips[i] for i in keep], [names[i] for i in keep], [angles[i] for i in keep]
+
+    # 4. thumb and handedness: the outermost tip standing apart from the others by angle, or a lone finger
+    # sticking out sideways
     thumb = None
     if len(tips) >= 2:
         order = np.argsort(angles)
-        a_sorted = np.array(angles)[order]
-        gaps = np.diff(a_sorted)
+        gaps = np.diff(np.array(angles)[order])
         g_lo, g_hi = gaps[0], gaps[-1]
         if max(g_lo, g_hi) > math.radians(28):
             thumb = int(order[0] if g_lo > g_hi else order[-1])
@@ -454,12 +461,40 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
         names[thumb] = "thumb"
     handed = "unknown"
     if thumb is not None:
-        handed = "right" if angles[thumb] < 0 else "left"
+        # palm towards the camera, fingers up: a left hand's thumb is on the image's left (negative angle)
+        handed = "left" if angles[thumb] < 0 else "right"
 
-    # valleys: convexity defects deep enough and near the palm
+    # 5. palm centre: the centre of the palm's own inscribed circle — the body without the forearm (beyond the
+    # wrist line) and without a block of fingers (beyond the knuckle line); the whole silhouette's maximum sits
+    # near the knuckles when the fingers are held together
+    palm = (body > 0) & handside
+    if block is not None:
+        palm &= proj < BLOCK_START * r
+    c_out, r_out = c, r
+    if palm.any():
+        dtp = cv2.distanceTransform(cv2.copyMakeBorder(palm.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT,
+                                                       value=0), cv2.DIST_L2, 3)[1:-1, 1:-1]
+        _, rp, _, lp = cv2.minMaxLoc(dtp)
+        if rp >= 0.6 * r:
+            c_out = np.array(lp, np.float64)
+    wrist = c + wdir * WRIST_CUT * r
+
+    # hand outline without the forearm
+    hand_m = ((m > 0) & handside).astype(np.uint8)
+    kk, lab3, st3, _ = cv2.connectedComponentsWithStats(hand_m, connectivity=8)
+    if kk > 2:
+        cl = lab3[int(c[1]), int(c[0])]
+        if cl == 0:
+            cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
+        keep_m = (lab3 == cl).astype(np.uint8)
+        if pieces is not None:
+            keep_m |= hand_m & pieces
+        hand_m = keep_m
     valleys = []
     cs, _ = cv2.findContours(hand_m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    cnt = max(cs, key=cv2.contourArea) if cs else cnt
+    if not cs:
+        return None
+    cnt = max(cs, key=cv2.contourArea)
     if len(cnt) >= 5:
         try:
             hull = cv2.convexHull(cnt, returnPoints=False)
@@ -474,11 +509,15 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
 
     off = np.array([ox, oy], np.float64)
     x, y, w, h = cv2.boundingRect(cnt)
-    hand = Hand(contour=(cnt[:, 0, :] + np.array([ox, oy])).astype(np.int32), bbox=(x + ox, y + oy, w, h),
-                area=float(hand_m.sum()), palm_center=tuple(c + off), palm_radius=r,
+    hand = Hand(contour=np.round(cnt[:, 0, :] + off).astype(np.int32),
+                bbox=(int(round(x + ox)), int(round(y + oy)), w, h),
+                area=float(hand_m.sum()), palm_center=tuple(c_out + off), palm_radius=r,
                 fingertips=[tuple(t + off) for t in tips], fingertip_names=names, thumb_index=thumb,
                 valleys=[tuple(v + off) for v in valleys], extended_fingers=count, handedness=handed,
                 direction=(float(fdir[0]), float(fdir[1])), wrist=tuple(wrist + off))
-    hand.details = {"protrusions": protrusions, "fingers": [(f["n"], round(f["dtip"] / r, 2), round(f["width"] / r, 2)) for f in fingers],
-                    "area_ratio": area0 / (math.pi * r * r), "hole_frac": hole_frac, "mask": hand_m, "offset": (ox, oy)}
+    hand.details = {"protrusions": protrusions,
+                    "fingers": [(f_["n"], round(f_["dtip"] / r, 2), round(f_["len"] / r, 2), round(f_["width"] / r, 2),
+                                 f_["kind"]) for f_ in fingers],
+                    "area_ratio": area0 / (math.pi * r * r), "hole_frac": hole_frac, "mask": hand_m,
+                    "offset": (ox, oy)}
     return hand
