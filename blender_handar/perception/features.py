@@ -17,13 +17,13 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    at least ``FINGER_LEN`` r from the body, is at least ``FINGER_ELONG`` times as long as it is wide, its tip lies
    at least ``TIP_MIN`` r from c and it does not point back towards the wrist (``MAX_FINGER_ANGLE``); it counts
    round(width / ``FINGER_WIDTH`` r) fingers. (b) A block of touching fingers: when the body reaches more than
-   ``BLOCK_START`` + ``BLOCK_LEN`` r from c along the finger direction, the part beyond ``BLOCK_START`` r is a block
-   of fingers held together and counts round(width / ``GROUP_WIDTH`` r) fingers (1-4).
+   ``BLOCK_START`` + ``BLOCK_LEN`` r from c along the finger direction (and at least ``BLOCK_VS_TIPS`` of the
+   farthest separate fingertip's distance), the part beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) fingers (1-4).
 4. Thumb: the outermost tip when it stands apart from the others by more than 28 degrees (or a lone finger more
    than 55 degrees from the hand axis); handedness follows from the thumb's side, assuming the palm faces the
    camera (thumb on the image's left of the wrist->fingers axis -> left hand).
-5. Palm centre: the centre of the inscribed circle of the palm alone (the body without forearm and without a
-   finger block): the whole silhouette's maximum drifts towards the knuckles when the fingers are together.
+5. Palm centre: the centre of the inscribed circle of the palm alone (the body within 1.3 r of c, without forearm
+   and without a finger block): the whole silhouette's maximum drifts towards the knuckles when the fingers are together.
 """
 
 from __future__ import annotations
@@ -46,6 +46,9 @@ FINGER_WIDTH = 0.55  # one finger's width (a residual component counts by its wi
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
 BLOCK_LEN = 0.9      # a block of touching fingers reaches at least this far beyond BLOCK_START
+BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate fingertip's distance
+PALM_FROM_WRIST = 1.4  # the palm centre lies this far above the wrist (narrowest slice below the palm)
+PALM_WRIST_NARROW = 0.85  # ... when that slice is narrower than this many palm widths (2 r)
 MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this (degrees from the axis)
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
@@ -269,6 +272,23 @@ def _rescale(hand: Hand, sx: float, sy: float) -> Hand:
     return out
 
 
+def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
+    """Distance (px, along the wrist direction from the palm circle's centre) of the wrist: the narrowest slice
+    of the hand 0.6-2.4 r towards the arm, when it is clearly narrower than the palm and the arm continues beyond
+    it; None otherwise (no forearm in view)."""
+    step = 0.1 * r
+    t = along[m > 0]
+    t = t[(t >= 0.4 * r) & (t < 2.8 * r)]
+    if len(t) < 10:
+        return None
+    hist = np.bincount(((t - 0.4 * r) / step).astype(np.intp), minlength=24)[:24] / step   # width per slice, px
+    lo, hi = 2, 20   # slices 0.6 r .. 2.4 r
+    i = lo + int(np.argmin(hist[lo:hi]))
+    if i in (lo, hi - 1) or hist[i] > PALM_WRIST_NARROW * 2.0 * r or hist[min(23, i + 3)] < 0.5 * r:
+        return None
+    return 0.4 * r + (i + 0.5) * step
+
+
 def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand | None:
     comp = _component(m)
     if comp is None:
@@ -403,7 +423,9 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         by, bx = np.nonzero(bsel)
         bp = proj[by, bx]
         reach = float(bp.max())
-        if reach >= (BLOCK_START + BLOCK_LEN) * r:
+        far_tip = max((f_["dtip"] for f_ in fingers), default=0.0)
+        # (a block far shorter than the separate fingers is the base they grow from: a long palm, curled fingers)
+        if reach >= (BLOCK_START + BLOCK_LEN) * r and reach >= BLOCK_VS_TIPS * far_tip:
             # width measured over the middle of the block (away from the knuckles and the rounded tips)
             lo, hi = BLOCK_START * r + 0.25 * (reach - BLOCK_START * r), reach - 0.25 * (reach - BLOCK_START * r)
             mid = (bp >= lo) & (bp <= hi)
@@ -467,7 +489,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
     # 5. palm centre: the centre of the palm's own inscribed circle — the body without the forearm (beyond the
     # wrist line) and without a block of fingers (beyond the knuckle line); the whole silhouette's maximum sits
     # near the knuckles when the fingers are held together
-    palm = (body > 0) & handside
+    palm = (body > 0) & handside & ((gx[None, :] ** 2 + gy[:, None] ** 2) <= (1.3 * r) ** 2)
     if block is not None:
         palm &= proj < BLOCK_START * r
     c_out, r_out = c, r
@@ -477,7 +499,15 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         _, rp, _, lp = cv2.minMaxLoc(dtp)
         if rp >= 0.6 * r:
             c_out = np.array(lp, np.float64)
+    # ... and when the forearm is in view with a clear wrist (the narrowest slice 0.6-2.4 r below c, narrower
+    # than PALM_WRIST_NARROW palm widths, with arm beyond it), the palm centre lies PALM_FROM_WRIST r above it
     wrist = c + wdir * WRIST_CUT * r
+    tw = _wrist_position(m, along, r)
+    if tw is not None:
+        t_now = float((c_out - c) @ wdir)
+        shift = float(np.clip(t_now - (tw - PALM_FROM_WRIST * r), -0.8 * r, 0.8 * r))
+        c_out = c_out - shift * wdir
+        wrist = c + wdir * tw
 
     # hand outline without the forearm
     hand_m = ((m > 0) & handside).astype(np.uint8)
