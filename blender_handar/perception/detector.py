@@ -7,6 +7,7 @@ transforms) and results are mapped back to the caller's resolution.
 from __future__ import annotations
 
 import math
+import time
 
 import cv2
 import numpy as np
@@ -24,7 +25,7 @@ class HandDetector:
 
     def __init__(self, work_width: int = 256, max_hands: int = 2, use_faces: bool = True, adapt: bool = True,
                  face_interval: int = 10, threshold: int = 60, skin_model: SkinModel | None = None,
-                 min_area_frac: float = 0.004, blob_size: int = 72,
+                 min_area_frac: float = 0.004, blob_size: int = 400,
                  low_ratio: float = 0.6):
         self.work_width = int(work_width)
         self.max_hands = int(max_hands)
@@ -43,6 +44,7 @@ class HandDetector:
         self._faces_small: list = []
         self.last_faces: list = []     # face boxes (full resolution) of the last detect()
         self.last_candidates: list = []  # (Hand at work res, score, reason) for debugging
+        self.last_timings: dict = {}     # {"segment": ms, "features": ms} of the last detect()
 
     def rejected_candidates(self) -> list:
         """(Hand at full resolution, reason) of the blobs the last call rejected (for debug pictures)."""
@@ -211,6 +213,7 @@ class HandDetector:
             x0, y0 = max(0, x - 2), max(0, y - 2)
             x1, y1 = min(W, x + w + 2), min(H, y + h + 2)
             crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
+            # analyse_mask resamples the crop to its own working scale; blob_size only bounds huge blobs
             f = max(1, int(math.ceil(max(x1 - x0, y1 - y0) / float(self.blob_size))))
             if f > 1:  # big blobs are analysed at ~blob_size pixels: enough for fingers, bounded cost
                 cw, ch = max(3, (x1 - x0) // f), max(3, (y1 - y0) // f)
@@ -261,16 +264,20 @@ class HandDetector:
 
     def detect(self, image) -> list[Hand]:
         """Hands in a BGR/gray image (8/16-bit), largest first, at most ``max_hands``, faces rejected."""
+        t0 = time.perf_counter()
         bgr = to_bgr8(image)
         h, w = bgr.shape[:2]
         if h < 8 or w < 8:
+            self.last_timings = {"segment": 0.0, "features": 0.0}
             return []
         p, small, s, faces = self.probability(bgr)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
         m = self._mask_from_prob(p)
         for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
             cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
+        t1 = time.perf_counter()
         hands = self._hands_from_small_mask(m, s, faces, (w, h))
+        self.last_timings = {"segment": (t1 - t0) * 1000.0, "features": (time.perf_counter() - t1) * 1000.0}
         self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
         if self.adapt and hands:
             self._learn_from_palm(small, hands[0], s)
