@@ -178,6 +178,7 @@ class DepthSegmenter:
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
         self.memory = float(memory)
+        self.far_weight = 6.0
         self.hist = None
 
     def _low(self, side, img):
@@ -235,7 +236,9 @@ class DepthSegmenter:
         else:
             a = self.memory
             self.hist = [a * self.hist[0] + (1 - a) * hn, a * self.hist[1] + (1 - a) * hf]
-        ratio = (255.0 * self.hist[0] / (self.hist[0] + self.hist[1] + 1e-6)).astype(np.float32)
+        # P(near | colour) with the far side weighted up: a colour seen much in the far region (the wall the
+        # block matching smeared the hand's disparity over) does not count as the hand's
+        ratio = (255.0 * self.hist[0] / (self.hist[0] + self.far_weight * self.hist[1] + 1e-6)).astype(np.float32)
         # the near region in the right view: shift the left one's pixels by their disparity
         ys, xs = np.nonzero(near)
         near_r = np.zeros_like(near)
