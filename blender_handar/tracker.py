@@ -178,7 +178,7 @@ class DepthSegmenter:
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
         self.memory = float(memory)
-        self.far_weight = 6.0
+        self.far_weight = 3.0
         self.hist = None
 
     def _low(self, side, img):
@@ -229,16 +229,21 @@ class DepthSegmenter:
             core = near
         hn = cv2.calcHist([ycc], [1, 2], core, [32, 32], [0, 256, 0, 256])
         hf = cv2.calcHist([ycc], [1, 2], far, [32, 32], [0, 256, 0, 256])
+        # the background right around the near region: what the matcher may have smeared the hand's disparity
+        # over (weighted up below); a skin-coloured wall elsewhere in the picture is left to the depth gate
+        ring = (cv2.dilate(near, np.ones((15, 15), np.uint8)) - cv2.dilate(near, np.ones((5, 5), np.uint8))) > 0
+        hr = cv2.calcHist([ycc], [1, 2], ring.astype(np.uint8), [32, 32], [0, 256, 0, 256])
         hn = cv2.GaussianBlur(hn, (3, 3), 0) / max(float(hn.sum()), 1.0)
         hf = cv2.GaussianBlur(hf, (3, 3), 0) / max(float(hf.sum()), 1.0)
+        hr = cv2.GaussianBlur(hr, (3, 3), 0) / max(float(hr.sum()), 1.0)
         if self.hist is None:
-            self.hist = [hn, hf]
+            self.hist = [hn, hf, hr]
         else:
             a = self.memory
-            self.hist = [a * self.hist[0] + (1 - a) * hn, a * self.hist[1] + (1 - a) * hf]
-        # P(near | colour) with the far side weighted up: a colour seen much in the far region (the wall the
-        # block matching smeared the hand's disparity over) does not count as the hand's
-        ratio = (255.0 * self.hist[0] / (self.hist[0] + self.far_weight * self.hist[1] + 1e-6)).astype(np.float32)
+            self.hist = [a * h0 + (1 - a) * h1 for h0, h1 in zip(self.hist, (hn, hf, hr))]
+        # P(near | colour) against the far region and, weighted up, the ring of background around the near one
+        ratio = (255.0 * self.hist[0] / (self.hist[0] + self.hist[1] + self.far_weight * self.hist[2] + 1e-6)
+                 ).astype(np.float32)
         # the near region in the right view: shift the left one's pixels by their disparity
         ys, xs = np.nonzero(near)
         near_r = np.zeros_like(near)
