@@ -10,7 +10,8 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    from that entry is the palm.
 2. Body = the hand opened with a disc of radius ``OPEN_R`` r: single fingers (about 0.5 r wide) vanish, the palm,
    the forearm and blocks of fingers held together stay. Wrist direction w: towards the arm's entry on the image
-   border, else towards the largest part of the body outside the disc of ``RING`` r (the forearm), else down.
+   border (``SIDE_PRIOR`` weighs borders: arms come from below more often), else towards the largest part of the
+   body outside the disc of ``RING`` r (the forearm), else down.
    Everything further than ``WRIST_CUT`` r along w is forearm.
 3. Fingers: (a) residual = hand minus body, keeping pixels at least ``SPLIT`` r away from the body (drops edge
    slivers and separates spread fingers joined by webbing). A residual component is a finger when it sticks out
@@ -43,6 +44,7 @@ FINGER_ELONG = 0.9   # ... and is at least this many times as long as wide
 TIP_MIN = 1.5        # a fingertip lies at least this far from the palm centre
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
 FINGER_WIDTH = 0.55  # one finger's width (a residual component counts by its width)
+WIDTH_ROUND = 0.3    # a component w finger widths wide counts floor(w + 0.3) fingers (roots look wider)
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
 BLOCK_LEN = 0.9      # a block of touching fingers reaches at least this far beyond BLOCK_START
@@ -272,6 +274,25 @@ def _rescale(hand: Hand, sx: float, sy: float) -> Hand:
     return out
 
 
+def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r: float) -> int:
+    """Largest number of separate pieces of a residual component within bands of distance from the body at 35 %,
+    55 % and 75 % of its length (0.15 r thick; pieces smaller than 0.02 r^2 ignored)."""
+    x0, y0 = int(xs.min()), int(ys.min())
+    sub = np.zeros((int(ys.max()) - y0 + 1, int(xs.max()) - x0 + 1), np.uint8)
+    d = dfb[ys, xs]
+    best = 1
+    for q in (0.35, 0.55, 0.75):
+        lo = q * length
+        on = (d >= lo) & (d < lo + max(0.15 * r, 1.5))
+        if not on.any():
+            continue
+        sub[:] = 0
+        sub[ys[on] - y0, xs[on] - x0] = 1
+        k, _, st, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
+        best = max(best, int(np.sum(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
+    return best
+
+
 def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     """Distance (px, along the wrist direction from the palm circle's centre) of the wrist: the narrowest slice
     of the hand 0.6-2.4 r towards the arm, when it is clearly narrower than the palm and the arm continues beyond
@@ -413,7 +434,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         ws = sorted(f_["width"] for f_ in fingers)
         fw = float(np.clip(np.mean(ws[:2]), 0.3 * r, FINGER_WIDTH * r)) if len(ws) >= 2 else FINGER_WIDTH * r
         for f_ in fingers:
-            f_["n"] = int(np.clip(round(f_["width"] / fw), 1, 4))
+            f_["n"] = int(np.clip(math.floor(f_["width"] / fw + WIDTH_ROUND), 1, 4))
+            if f_["width"] > 1.3 * fw:
+                # a wide component: spread fingers joined near their roots split into separate runs further out;
+                # count the runs crossing bands at several heights (touching fingers stay one run: width rules)
+                sel = f_["sel"]
+                f_["n"] = max(f_["n"], min(4, _band_runs(xs[sel], ys[sel], dfb, f_["len"], r)))
     # 3b. a block of fingers held together: the body reaching far beyond the palm along the hand axis; it counts
     # by the width it spans
     proj = -along  # towards the fingers
