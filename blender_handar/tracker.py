@@ -148,8 +148,9 @@ class DepthSegmenter:
     rectified pair) marks what lies within arm's reach; a colour model is learnt per frame from it (chroma histogram
     of the near region against the far one, exponentially remembered), back-projected onto each view and gated by
     the near region mapped back into that view. Skin-coloured walls, doors and faces further away drop out; so does
-    a skin model that does not fit this person or this light. Returns full-resolution 0/255 masks in the INPUT
-    images' coordinates (raw or rectified), for ``HandDetector.hands_from_mask``."""
+    a skin model that does not fit this person or this light. Returns 0/255 masks at the detector's work
+    resolution in the INPUT images' coordinates (raw or rectified), for ``HandDetector.hands_from_mask`` (scale
+    its hands by :attr:`work_scale`)."""
 
     def __init__(self, rig: StereoRig, factor: int = 4, z_min: float = 0.2, z_max: float = 0.85,
                  work_width: int = 256, memory: float = 0.5):
@@ -167,10 +168,17 @@ class DepthSegmenter:
         if rig.rectified_input:
             self.maps = None
         else:
-            self.maps = []
+            self.maps, self.inverse = [], []
+            ww, wh = self.work
+            gx, gy = np.meshgrid((np.arange(ww) + 0.5) * w / ww - 0.5, (np.arange(wh) + 0.5) * h / wh - 0.5)
+            grid = np.column_stack([gx.ravel(), gy.ravel()]).astype(np.float64).reshape(-1, 1, 2)
             for K, D, R, P in ((cal.K1, cal.D1, cal.R1, cal.P1), (cal.K2, cal.D2, cal.R2, cal.P2)):
-                mx, my = cv2.initUndistortRectifyMap(K, D, R, (S @ np.asarray(P))[:3, :3], self.low, cv2.CV_32FC1)
+                Pl = (S @ np.asarray(P))[:3, :3]
+                mx, my = cv2.initUndistortRectifyMap(K, D, R, Pl, self.low, cv2.CV_16SC2)
                 self.maps.append((mx, my))
+                # where each work-resolution input pixel falls in the low-res rectified grid (computed once)
+                inv = cv2.undistortPoints(grid, K, D, R=R, P=Pl).reshape(wh, ww, 2).astype(np.float32)
+                self.inverse.append((np.ascontiguousarray(inv[..., 0]), np.ascontiguousarray(inv[..., 1])))
         f_low = rig.f / k
         self.d_min = f_low * rig.B / z_max
         self.d_max = f_low * rig.B / z_min
@@ -196,18 +204,11 @@ class DepthSegmenter:
         ww, wh = self.work
         if self.maps is None:
             return cv2.resize(mask_rect, (ww, wh), interpolation=cv2.INTER_NEAREST)
-        mx, my = self.maps[0 if side == "left" else 1]
-        ys, xs = np.nonzero(mask_rect)
-        out = np.zeros((wh, ww), np.uint8)
-        if len(xs):
-            sx, sy = ww / float(self.size[0]), wh / float(self.size[1])
-            u = np.clip(np.round(mx[ys, xs] * sx).astype(int), 0, ww - 1)
-            v = np.clip(np.round(my[ys, xs] * sy).astype(int), 0, wh - 1)
-            out[v, u] = 255
-        return out
+        ix, iy = self.inverse[0 if side == "left" else 1]
+        return cv2.remap(mask_rect, ix, iy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
     def masks(self, left, right):
-        """(left mask, right mask) at full resolution, or None when nothing lies within reach."""
+        """(left mask, right mask) at work resolution, or None when nothing lies within reach."""
         import cv2
 
         from .perception.skin import to_bgr8
@@ -257,9 +258,13 @@ class DepthSegmenter:
             small = cv2.resize(img, self.work, interpolation=cv2.INTER_AREA)
             bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
             m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
-            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-            out.append(cv2.resize(m, self.size, interpolation=cv2.INTER_NEAREST))
+            out.append(cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
         return out[0], out[1]
+
+    @property
+    def work_scale(self) -> float:
+        """Input pixels per work-resolution mask pixel."""
+        return self.size[0] / float(self.work[0])
 
 
 class Tracker:
@@ -328,8 +333,9 @@ class Tracker:
                 timings["segment"] = (time.perf_counter() - t0) * 1000.0
                 if ms is not None:
                     t_f = time.perf_counter()
-                    hl = list(self.detectors[0].hands_from_mask(ms[0]) or [])
-                    hr = list(self.detectors[1].hands_from_mask(ms[1]) or [])
+                    k = self.segmenter.work_scale
+                    hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(ms[0]) or []]
+                    hr = [h.scaled(k) for h in self.detectors[1].hands_from_mask(ms[1]) or []]
                     timings["features"] = (time.perf_counter() - t_f) * 1000.0
                     if not hl or not hr:
                         hl = hr = None
