@@ -161,7 +161,9 @@ class DepthSegmenter:
         w, h = rig.image_size
         self.size = (w, h)
         self.low = (w // self.k, h // self.k)
-        self.work = (int(work_width), int(round(h * work_width / float(w))))
+        kw = max(1, int(math.ceil(w / float(work_width))))  # integer reduction, like the detector's
+        self.work = (w // kw, h // kw)
+        self.kw = kw
         k = self.k
         S = np.array([[1.0 / k, 0, 0.5 / k - 0.5], [0, 1.0 / k, 0.5 / k - 0.5], [0, 0, 1]])
         cal = rig.calib
@@ -170,7 +172,7 @@ class DepthSegmenter:
         else:
             self.maps, self.inverse = [], []
             ww, wh = self.work
-            gx, gy = np.meshgrid((np.arange(ww) + 0.5) * w / ww - 0.5, (np.arange(wh) + 0.5) * h / wh - 0.5)
+            gx, gy = np.meshgrid((np.arange(ww) + 0.5) * kw - 0.5, (np.arange(wh) + 0.5) * kw - 0.5)
             grid = np.column_stack([gx.ravel(), gy.ravel()]).astype(np.float64).reshape(-1, 1, 2)
             for K, D, R, P in ((cal.K1, cal.D1, cal.R1, cal.P1), (cal.K2, cal.D2, cal.R2, cal.P2)):
                 Pl = (S @ np.asarray(P))[:3, :3]
@@ -211,9 +213,10 @@ class DepthSegmenter:
         """(left mask, right mask) at work resolution, or None when nothing lies within reach."""
         import cv2
 
-        from .perception.skin import to_bgr8
+        if not (left.dtype == np.uint8 and left.ndim == 3 and left.shape[2] == 3):
+            from .perception.skin import to_bgr8
 
-        left, right = to_bgr8(left), to_bgr8(right)
+            left, right = to_bgr8(left), to_bgr8(right)
         ll, rl = self._low("left", left), self._low("right", right)
         d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
         d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
@@ -255,7 +258,9 @@ class DepthSegmenter:
         grow = np.ones((5, 5), np.uint8)
         for side, img, nm in (("left", left, near), ("right", right, near_r)):
             gate = cv2.dilate(self._to_input(side, cv2.dilate(nm * 255, np.ones((3, 3), np.uint8))), grow)
-            small = cv2.resize(img, self.work, interpolation=cv2.INTER_AREA)
+            kw = self.kw
+            small = img if kw == 1 else cv2.resize(img[: self.work[1] * kw, : self.work[0] * kw], self.work,
+                                                   interpolation=cv2.INTER_AREA)
             bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
             m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
             out.append(cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
@@ -264,7 +269,7 @@ class DepthSegmenter:
     @property
     def work_scale(self) -> float:
         """Input pixels per work-resolution mask pixel."""
-        return self.size[0] / float(self.work[0])
+        return float(self.kw)
 
 
 class Tracker:
