@@ -224,7 +224,7 @@ def _light(rng, engine):
                                      p=[0.4, 0.25, 0.2, 0.1, 0.05])),
             "rotate_z": float(rng.uniform(-math.pi, math.pi)), "gain": float(rng.uniform(0.85, 1.15)),
             "wb": [float(v) for v in rng.uniform(0.93, 1.07, 3)], "strength": float(rng.uniform(0.7, 1.3)),
-            "target_y": float(rng.uniform(100.0, 150.0))}
+            "target_y": float(rng.uniform(125.0, 175.0))}
 
 
 def _pick_bg(o, rng):

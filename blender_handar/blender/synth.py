@@ -172,14 +172,16 @@ class Renderer:
 
     def _exposure(self, rgba, labels, fp) -> float:
         """Auto-exposure on the hands, like a webcam metering the subject: the gain that brings the median luma
-        of the rendered hand pixels (left view) to the frame's target (lower for darker skin)."""
+        of the rendered hand pixels (left view) to the frame's target: ``target_y`` (125-175) for the lightest
+        skin, 60 lower for the darkest, so skin tones stay distinct while dim studio lights do not make every
+        hand dark."""
         hand = (rgba[..., 3] > 200) & ((labels == LABELS["left"]) | (labels == LABELS["right"]))
         if hand.sum() < 30:
             return 1.0
         b, g, r = (rgba[..., i][hand].astype(np.float32) for i in range(3))
         median = float(np.median(0.114 * b + 0.587 * g + 0.299 * r))
         skin = fp.hands[0].skin if fp.hands else 0
-        target = fp.light.get("target_y", 120.0) - 30.0 * skin / (len(SP.SKIN_TONES) - 1)
+        target = fp.light.get("target_y", 150.0) - 60.0 * skin / (len(SP.SKIN_TONES) - 1)
         return float(np.clip(target / max(median, 1.0), 0.6, 2.2))
 
     def _finish(self, rgba, bg, labels, fp, frame, view, exposure: float = 1.0):
