@@ -43,7 +43,8 @@ FINGER_LEN = 0.5     # a finger sticks out at least this far from the body
 FINGER_ELONG = 0.9   # ... and is at least this many times as long as wide
 TIP_MIN = 1.5        # a fingertip lies at least this far from the palm centre
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
-FINGER_WIDTH = 0.55  # one finger's width (a residual component counts by its width)
+FINGER_WIDTH = 0.5   # one finger's width (a residual component counts by its width)
+FINGER_WIDTH_MAX = 0.55  # ... as measured on the hand's two narrowest separate fingers, at most
 WIDTH_ROUND = 0.3    # a component w finger widths wide counts floor(w + 0.3) fingers (roots look wider)
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
@@ -231,8 +232,8 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                                      interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
     r_in = float(cv2.distanceTransform(cv2.copyMakeBorder(q, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
                                        cv2.DIST_L2, 3).max()) * f
-    if r_in < 1.0:
-        return None
+    if r_in < 1.5 or len(nz) < 30:
+        return None  # too small to be a hand (a palm needs a few pixels of radius)
     s = float(np.clip(WORK_RADIUS / r_in, 1.0 / 16, 6.0))
     if 0.8 <= s <= 1.25:
         s = 1.0
@@ -432,7 +433,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         # touching fingers count by width, in finger widths measured on this hand when two or more fingers stand
         # apart (fingers are thinner relative to the palm on some hands), else FINGER_WIDTH
         ws = sorted(f_["width"] for f_ in fingers)
-        fw = float(np.clip(np.mean(ws[:2]), 0.3 * r, FINGER_WIDTH * r)) if len(ws) >= 2 else FINGER_WIDTH * r
+        fw = float(np.clip(np.mean(ws[:2]), 0.3 * r, FINGER_WIDTH_MAX * r)) if len(ws) >= 2 else FINGER_WIDTH * r
         for f_ in fingers:
             f_["n"] = int(np.clip(math.floor(f_["width"] / fw + WIDTH_ROUND), 1, 4))
             if f_["width"] > 1.3 * fw:
@@ -574,6 +575,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
     hand.details = {"protrusions": protrusions,
                     "fingers": [(f_["n"], round(f_["dtip"] / r, 2), round(f_["len"] / r, 2), round(f_["width"] / r, 2),
                                  f_["kind"]) for f_ in fingers],
+                    "circle_center": tuple(c + off), "entry": None if entry is None else tuple(entry[1] + off),
                     "area_ratio": area0 / (math.pi * r * r), "hole_frac": hole_frac, "mask": hand_m,
                     "offset": (ox, oy)}
     return hand
