@@ -16,9 +16,11 @@ Sets (each prints a table and a confusion matrix):
   open->open, point->point, grab->grab, anything else->other; palm-centre error (px and in palm radii) vs
   ``palm_center_px``; handedness vs the GT side (only hands whose thumb was reported).
 * ``real``  tests/data/real_hands (24 photos): (a) the full detector (``HandDetector().detect``: segmentation by the
-  perception engineer + these features), (b) features only on the detector's skin mask: the component of
+  perception engineer + these features), (b) ``HandDetector.hands_from_mask`` on the detector's skin mask (blob
+  choice + features, trusted mask), (c) features only on the skin mask: the component of
   ``HandDetector().segment`` covering most of the labelled box, through ``analyse_mask`` + posture rules. Postures
-  map 0 -> grab, 1 -> point, 5 -> open.
+  map 0 -> grab, 1 -> point, 5 -> open. ``--real-masks DIR`` reads saved skin masks (``<stem>.png``) for (b) and
+  (c), so that the features are measured on a fixed segmentation while the segmentation changes.
 * ``speed`` CPU time of ``analyse_mask`` + posture per hand at the working resolution the detector uses (the blob
   reduced to <= ``blob_size`` px), on synthetic masks and silhouettes, one OpenCV thread.
 
@@ -292,7 +294,7 @@ def read_labels() -> list:
     return out
 
 
-def eval_real(montage: str | None) -> dict:
+def eval_real(montage: str | None, masks_dir: str | None = None) -> dict:
     res = []
     tiles = []
     for r in read_labels():
@@ -302,7 +304,11 @@ def eval_real(montage: str | None) -> dict:
         hands = det.detect(img)
         match = next((hd for hd in hands if x0 <= hd.palm_center[0] <= x1 and y0 <= hd.palm_center[1] <= y1), None)
         # features only, on the detector's skin mask (the component covering most of the box)
-        seg = HandDetector().segment(img)
+        seg = None
+        if masks_dir:  # skin masks saved earlier (isolates the features from changes in the segmentation)
+            seg = cv2.imread(os.path.join(masks_dir, Path(r["file"]).stem + ".png"), cv2.IMREAD_GRAYSCALE)
+        if seg is None:
+            seg = HandDetector().segment(img)
         n, lab = cv2.connectedComponents((seg > 0).astype(np.uint8), connectivity=8)
         inbox = lab[y0:y1, x0:x1]
         mhand, comp = None, None
@@ -315,7 +321,12 @@ def eval_real(montage: str | None) -> dict:
             if mhand is not None:
                 apply_posture(mhand)
                 mhand = mhand.scaled(float(k))
+        # the detector's trusted-mask path on the same skin mask (blob choice + features, no colour rules)
+        th = HandDetector(use_faces=False).hands_from_mask(seg)
+        tmatch = next((hd for hd in th if x0 <= hd.palm_center[0] <= x1 and y0 <= hd.palm_center[1] <= y1), None)
         row = {"file": r["file"], "count": r["count"], "got": match.extended_fingers if match else -1,
+               "trusted_got": tmatch.extended_fingers if tmatch else -1,
+               "trusted_posture": tmatch.posture if tmatch else "none",
                "posture": match.posture if match else "none", "fp": len(hands) - (match is not None),
                "mask_got": mhand.extended_fingers if mhand else -1, "mask_posture": mhand.posture if mhand else "none"}
         res.append(row)
@@ -338,6 +349,9 @@ def print_real(r) -> None:
                 [["HandDetector.detect (segmentation + features)", pct(sum(x["got"] == x["count"] for x in rows), n),
                   pct(sum(x["posture"] == REAL_POSTURE[x["count"]] for x in post), len(post)),
                   sum(x["fp"] for x in rows)],
+                 ["hands_from_mask(skin mask) (blob choice + features)",
+                  pct(sum(x["trusted_got"] == x["count"] for x in rows), n),
+                  pct(sum(x["trusted_posture"] == REAL_POSTURE[x["count"]] for x in post), len(post)), "-"],
                  ["features on the detector's skin mask (box component)",
                   pct(sum(x["mask_got"] == x["count"] for x in rows), n),
                   pct(sum(x["mask_posture"] == REAL_POSTURE[x["count"]] for x in post), len(post)), "-"]]))
@@ -347,10 +361,10 @@ def print_real(r) -> None:
     print()
     print(confusion([x["count"] for x in rows], [x["mask_got"] + 1 for x in rows], [str(i) for i in range(6)],
                     ["none"] + [str(i) for i in range(6)], "Finger count confusion (features on skin mask):"))
-    bad = [f"{x['file']} {x['count']}->{x['got']}/{x['mask_got']}" for x in rows
-           if x["got"] != x["count"] or x["mask_got"] != x["count"]]
+    bad = [f"{x['file']} {x['count']}->{x['got']}/{x['trusted_got']}/{x['mask_got']}" for x in rows
+           if x["got"] != x["count"] or x["mask_got"] != x["count"] or x["trusted_got"] != x["count"]]
     if bad:
-        print("\nwrong (true -> detect / mask): " + ", ".join(bad))
+        print("\nwrong (true -> detect / hands_from_mask / box component): " + ", ".join(bad))
 
 
 # --------------------------------------------------------------------------------------------------- speed
@@ -401,6 +415,8 @@ def main(argv=None) -> int:
     ap.add_argument("--synth-root", action="append", help="folder(s) with synthetic sessions")
     ap.add_argument("--direct", action="store_true", help="synthetic: analyse_mask on the full-res mask directly")
     ap.add_argument("--montage", help="write failure montages to this folder")
+    ap.add_argument("--real-masks", help="folder of saved skin masks <stem>.png for the real photos (features "
+                    "measured on a fixed segmentation)")
     ap.add_argument("--json", help="also write the summary numbers as JSON")
     a = ap.parse_args(argv)
     only = set(a.only or ("sil", "synth", "real", "speed"))
@@ -424,7 +440,8 @@ def main(argv=None) -> int:
         else:
             print(f"\n## Synthetic exact masks\n\nno ground_truth.jsonl under {roots}")
     if "real" in only:
-        r = eval_real(a.montage)
+        r = eval_real(a.montage, a.real_masks)
+        print("\n(skin masks from " + (a.real_masks or "HandDetector().segment, current code") + ")")
         print_real(r)
         rows = r["rows"]
         summary["real"] = {"count_acc": float(np.mean([x["got"] == x["count"] for x in rows])),

@@ -10,8 +10,9 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    from that entry is the palm.
 2. Body = the hand opened with a disc of radius ``OPEN_R`` r: single fingers (about 0.5 r wide) vanish, the palm,
    the forearm and blocks of fingers held together stay. Wrist direction w: towards the arm's entry on the image
-   border (``SIDE_PRIOR`` weighs borders: arms come from below more often), else towards the largest part of the
-   body outside the disc of ``RING`` r (the forearm), else down.
+   border (``SIDE_PRIOR`` weighs borders: arms come from below more often), else opposite the mean direction of
+   ``WRIST_FINGERS`` or more clear fingers (fingers point away from the wrist), else towards the largest part of the body
+   outside the disc of ``RING`` r (the forearm), else down.
    Everything further than ``WRIST_CUT`` r along w is forearm.
 3. Fingers: (a) residual = hand minus body, keeping pixels at least ``SPLIT`` r away from the body (drops edge
    slivers and separates spread fingers joined by webbing). A residual component is a finger when it sticks out
@@ -50,6 +51,7 @@ GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
 BLOCK_LEN = 0.9      # a block of touching fingers reaches at least this far beyond BLOCK_START
 BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate fingertip's distance
+WRIST_FINGERS = 3    # without an arm entry, this many clear fingers tell the wrist direction (opposite them)
 PALM_FROM_WRIST = 1.4  # the palm centre lies this far above the wrist (narrowest slice below the palm)
 PALM_WRIST_NARROW = 0.85  # ... when that slice is narrower than this many palm widths (2 r)
 MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this (degrees from the axis)
@@ -294,6 +296,37 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
     return best
 
 
+def _wrist_from_fingers(m, body, dfb, c, r):
+    """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few)."""
+    res = ((m > 0) & (body == 0) & (dfb >= SPLIT * r)).astype(np.uint8)
+    k, lab, st, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
+    if k < 3:
+        return None
+    ys, xs = np.nonzero(res)
+    labs = lab[ys, xs]
+    length = np.zeros(k)
+    np.maximum.at(length, labs, dfb[ys, xs])
+    dc = np.hypot(xs - c[0], ys - c[1])
+    far = np.zeros(k)
+    np.maximum.at(far, labs, dc)
+    dirs = []
+    for j in range(1, k):
+        a = float(st[j, cv2.CC_STAT_AREA])
+        L = float(length[j])
+        if L < FINGER_LEN * r or far[j] < TIP_MIN * r or a < MIN_COMPONENT * r * r:
+            continue
+        if L < FINGER_ELONG * a / max(L - SPLIT * r, 0.5):
+            continue
+        sel = labs == j
+        dirs.append(_unit([float(xs[sel].mean() - c[0]), float(ys[sel].mean() - c[1])]))
+    if len(dirs) < WRIST_FINGERS:
+        return None
+    mean = np.sum(dirs, axis=0)
+    if np.hypot(*mean) < 0.5 * len(dirs):
+        return None  # fingers all around (no consistent direction)
+    return -_unit(mean)
+
+
 def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     """Distance (px, along the wrist direction from the palm circle's centre) of the wrist: the narrowest slice
     of the hand 0.6-2.4 r towards the arm, when it is clearly narrower than the palm and the arm continues beyond
@@ -377,6 +410,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
     wdir = None
     if entry is not None and np.hypot(*(entry[1] - c)) > 0.5 * r:
         wdir = _unit(entry[1] - c)
+    dfb = cv2.distanceTransform((1 - body).astype(np.uint8), cv2.DIST_L2, 3)
+    if wdir is None:
+        # no arm through a border: fingers point away from the wrist — with two or more clear fingers (thin
+        # residual parts sticking out FINGER_LEN r, tips beyond TIP_MIN r) the wrist is opposite their mean
+        # direction
+        wdir = _wrist_from_fingers(m, body, dfb, c, r)
     if wdir is None:
         d2 = gx[None, :] ** 2 + gy[:, None] ** 2
         outb = (body > 0) & (d2 > (RING * r) ** 2)
@@ -394,7 +433,6 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
 
     # 3a. single fingers (or a few touching ones): residual pixels at least SPLIT r away from the body (this
     # drops slivers along the edge and separates spread fingers joined by webbing)
-    dfb = cv2.distanceTransform((1 - body).astype(np.uint8), cv2.DIST_L2, 3)
     res = (m > 0) & (body == 0) & handside & (dfb >= SPLIT * r)
     fingers = []
     protrusions = []
