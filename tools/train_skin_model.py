@@ -118,7 +118,7 @@ def literature_prior() -> np.ndarray:
     return lp(BINS).astype(np.float64)
 
 
-def build_model(rows=None, data: Path = DATA, exclude=(), prior_weight: float = 0.25) -> dict:
+def build_model(rows=None, data: Path = DATA, exclude=(), prior_weight: float = 0.5) -> dict:
     rows = rows if rows is not None else read_labels(data)
     skin, non = collect(rows, data, exclude)
     skin = cv2.GaussianBlur(skin / max(skin.sum(), 1e-9), (7, 7), 1.5)

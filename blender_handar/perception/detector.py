@@ -194,6 +194,8 @@ class HandDetector:
             score *= 0.7
         if not trusted:
             score *= 1.0 if sides <= 1 else 0.8
+            if sides >= 2 and r > 0.2 * min(iw, ih):
+                score *= 0.4  # wide and on two borders: more like a wall or a floor than a hand
         return float(score), "ok"
 
     def _hands_from_small_mask(self, m01: np.ndarray, s: float, faces_small: list, full_wh,
@@ -240,7 +242,7 @@ class HandDetector:
             cands.append(hand)
         # the first hand: the best-scoring among the larger blobs; further hands must look like a hand of the
         # same person (similar palm size), be clearly hand-shaped and not sit on or under a face
-        cands.sort(key=lambda hd: -hd.area * hd.score)
+        cands.sort(key=lambda hd: -hd.area * hd.score * (1.5 if hd.extended_fingers > 0 else 1.0))
         out = cands[:1]
         for hd in cands[1:]:
             if len(out) >= self.max_hands:
@@ -249,9 +251,9 @@ class HandDetector:
             why = None
             if hd.palm_radius < 0.7 * first.palm_radius:
                 why = "smaller than the first hand"
-            elif hd.score < 0.8:
+            elif hd.score < 0.6:
                 why = f"second hand, low score {hd.score:.2f}"
-            elif hd.extended_fingers == 0 and hd.details.get("area_ratio", 2.0) > 2.4:
+            elif hd.extended_fingers == 0 and hd.details.get("area_ratio", 2.0) > 3.5:
                 why = "second hand, not a compact fist"
             elif hd.confidence < 0.6:
                 why = "second hand, low confidence"

@@ -38,6 +38,20 @@ def detect_faces(image: np.ndarray, work_width: int = 320, min_size_frac: float 
     small = cv2.equalizeHist(small)
     ms = max(20, int(min_size_frac * small.shape[1]))
     faces = cas.detectMultiScale(small, scaleFactor=1.15, minNeighbors=5, minSize=(ms, ms))
-    out = [tuple(int(round(v / s)) for v in f) for f in (faces if len(faces) else [])]
+    # confirm each face with a second, differently trained cascade on its neighbourhood: the default cascade
+    # fires on fists now and then, two cascades rarely agree on one
+    conf = _cascade("haarcascade_frontalface_alt2.xml")
+    kept = []
+    for (x, y, w, h) in (faces if len(faces) else []):
+        if conf is None:
+            kept.append((x, y, w, h))
+            continue
+        g = int(0.25 * w)
+        x0, y0 = max(0, x - g), max(0, y - g)
+        roi = small[y0:y + h + g, x0:x + w + g]
+        hits = conf.detectMultiScale(roi, scaleFactor=1.1, minNeighbors=2, minSize=(int(0.6 * w), int(0.6 * h)))
+        if len(hits):
+            kept.append((x, y, w, h))
+    out = [tuple(int(round(v / s)) for v in f) for f in kept]
     out.sort(key=lambda b: -b[2] * b[3])
     return out

@@ -24,6 +24,8 @@ import numpy as np
 BINS = 128
 MAX_SHIFT = 10.0
 MAX_ODDS_DROP = 8.0
+NEUTRAL = 0     # > 0: only pixels with |Cr-128|+|Cb-128| below this vote for the grey-world shift
+DOMINANT = 0.25  # share of the picture within +-8 chroma levels above which a colour is "the wall"
 DATA_DIR = os.path.join(os.path.dirname(__file__), "data")
 MODEL_PATH = os.path.join(DATA_DIR, "skin_hist.npz")
 
@@ -75,6 +77,12 @@ def grey_shift(ycc: np.ndarray) -> tuple[float, float]:
     sub = ycc[::4, ::4].reshape(-1, 3)
     y = sub[:, 0]
     keep = (y > 40) & (y < 245)
+    if NEUTRAL > 0:
+        # only near-grey pixels vote: a saturated (or skin-coloured) wall says nothing about the light
+        sat = np.abs(sub[:, 1].astype(np.int16) - 128) + np.abs(sub[:, 2].astype(np.int16) - 128)
+        keep &= sat < NEUTRAL
+        if keep.sum() < max(16, 0.05 * len(sub)):
+            return 0.0, 0.0
     if keep.sum() < 16:
         return 0.0, 0.0
     cr = float(np.median(sub[keep, 1])) - 128.0
@@ -141,7 +149,15 @@ class SkinModel:
             hi /= max(float(hi.sum()), 1e-9)
             # a colour common in this picture is less likely skin, but by at most MAX_ODDS_DROP: a hand that
             # fills much of the frame (or a flat synthetic colour) must not be argued away by its own pixels
-            n = np.minimum((1 - self.image_weight) * n + self.image_weight * hi, MAX_ODDS_DROP * n)
+            mixed = (1 - self.image_weight) * n + self.image_weight * hi
+            capped = np.minimum(mixed, MAX_ODDS_DROP * n)
+            if DOMINANT < 1.0:
+                # ... unless the colour is the picture's dominant one: a wall or floor that fills a large share of
+                # the frame within a few chroma levels is background however skin-like it is
+                mass = cv2.boxFilter(hi, -1, (9, 9), normalize=False, borderType=cv2.BORDER_CONSTANT)
+                n = np.where(mass > DOMINANT, mixed, capped)
+            else:
+                n = capped
         ps = self.prior * s
         post = ps / (ps + (1 - self.prior) * n + 1e-12)
         return (post * 255.0).astype(np.float32)
