@@ -151,35 +151,38 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
     band = max(2, int(round(ENTRY_BAND * r)))
     best = None
 
-    def scan(lines: np.ndarray, horizontal: bool, first: int, weight: float) -> None:
+    def scan(idx: list, horizontal: bool, weight: float) -> None:
+        # all runs of the given rows (horizontal) or columns at once. Arms come into view from below far more
+        # often than from the sides or the top (a user facing the camera, a head-mounted camera): a side prior
+        # weighs the run lengths so that knuckles touching the top border do not pass for the wrist.
         nonlocal best
-        # lines: (n, L) array of rows (horizontal) or columns. Arms come into view from below far more often
-        # than from the sides or the top (a user facing the camera, a head-mounted camera): a side prior weighs
-        # the run lengths so that knuckles touching the top border do not pass for the wrist.
-        for i in range(lines.shape[0]):
-            for a_, b_ in _runs(lines[i]):
-                if best is None or (b_ - a_) * weight > best[2]:
-                    mid = 0.5 * (a_ + b_ - 1)
-                    pt = (mid, float(first + i)) if horizontal else (float(first + i), mid)
-                    best = (b_ - a_, np.array(pt), (b_ - a_) * weight)
+        if not idx:
+            return
+        lines = m[idx, :] if horizontal else m[:, idx].T
+        z = np.zeros((lines.shape[0], lines.shape[1] + 2), np.int8)
+        z[:, 1:-1] = lines
+        d = np.diff(z, axis=1)
+        si, sj = np.nonzero(d == 1)
+        _, ej = np.nonzero(d == -1)
+        if len(sj) == 0:
+            return
+        ln = ej - sj
+        k = int(np.argmax(ln))
+        if best is None or ln[k] * weight > best[2]:
+            mid = 0.5 * (sj[k] + ej[k] - 1)
+            line = float(idx[si[k]])
+            pt = (mid, line) if horizontal else (line, mid)
+            best = (int(ln[k]), np.array(pt), float(ln[k]) * weight)
 
     offs = sorted({0, band // 3, (2 * band) // 3, band})
     if oy <= band:
-        rows = [d - oy for d in offs if 0 <= d - oy < H]
-        for i in rows:
-            scan(m[i:i + 1], True, i, SIDE_PRIOR["top"])
+        scan([d - oy for d in offs if 0 <= d - oy < H], True, SIDE_PRIOR["top"])
     if oy + H >= ih - band:
-        rows = [ih - 1 - d - oy for d in offs if 0 <= ih - 1 - d - oy < H]
-        for i in rows:
-            scan(m[i:i + 1], True, i, SIDE_PRIOR["bottom"])
+        scan([ih - 1 - d - oy for d in offs if 0 <= ih - 1 - d - oy < H], True, SIDE_PRIOR["bottom"])
     if ox <= band:
-        cols = [d - ox for d in offs if 0 <= d - ox < W]
-        for i in cols:
-            scan(m[:, i:i + 1].T, False, i, SIDE_PRIOR["side"])
+        scan([d - ox for d in offs if 0 <= d - ox < W], False, SIDE_PRIOR["side"])
     if ox + W >= iw - band:
-        cols = [iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W]
-        for i in cols:
-            scan(m[:, i:i + 1].T, False, i, SIDE_PRIOR["side"])
+        scan([iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W], False, SIDE_PRIOR["side"])
     if best is None or best[0] < 0.7 * r:
         return None
     return best[:2]
