@@ -224,8 +224,9 @@ def outline_disparity(cl, cr, nbins: int = 24):
     ya0, ya1 = cl[:, 1].min(), cl[:, 1].max()
     yb0, yb1 = cr[:, 1].min(), cr[:, 1].max()
     lo, hi = max(ya0, yb0), min(ya1, yb1)
-    union = max(ya1, yb1) - min(ya0, yb0)
-    overlap = max(0.0, hi - lo) / max(union, 1e-9)
+    # the share of the LEFT outline's rows that the right one covers (the right one may run further, e.g. a
+    # forearm the left view's features cut off); only the common rows are compared
+    overlap = max(0.0, hi - lo) / max(ya1 - ya0, 1e-9)
     if hi - lo < 4:
         return None, overlap
     el = _row_extents(cl, lo, hi, nbins)
@@ -271,9 +272,10 @@ def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings)
             if not (d_lo * 0.9 <= d <= d_hi * 1.1):
                 continue
             c += 2.0 * size
-            if getattr(hl, "posture", None) != getattr(hr, "posture", None):
+            if getattr(hr, "posture", None) is not None and getattr(hl, "posture", None) != hr.posture:
                 c += 0.5
-            if getattr(hl, "extended_fingers", None) != getattr(hr, "extended_fingers", None):
+            if getattr(hr, "extended_fingers", None) is not None and \
+                    getattr(hl, "extended_fingers", None) != hr.extended_fingers:
                 c += 0.25
             cost[i, j] = c
             disp[i, j] = d
