@@ -299,7 +299,7 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
     return best
 
 
-def _wrist_from_fingers(m, body, dfb, c, r):
+def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
     """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few)."""
     res = ((m > 0) & (body == 0) & (dfb >= SPLIT * r)).astype(np.uint8)
     k, lab, st, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
@@ -322,7 +322,7 @@ def _wrist_from_fingers(m, body, dfb, c, r):
             continue
         sel = labs == j
         dirs.append(_unit([float(xs[sel].mean() - c[0]), float(ys[sel].mean() - c[1])]))
-    if len(dirs) < WRIST_FINGERS:
+    if len(dirs) < min_fingers:
         return None
     mean = np.sum(dirs, axis=0)
     if np.hypot(*mean) < 0.5 * len(dirs):
@@ -415,10 +415,10 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         wdir = _unit(entry[1] - c)
     dfb = cv2.distanceTransform((1 - body).astype(np.uint8), cv2.DIST_L2, 3)
     if wdir is None:
-        # no arm through a border: fingers point away from the wrist — with two or more clear fingers (thin
-        # residual parts sticking out FINGER_LEN r, tips beyond TIP_MIN r) the wrist is opposite their mean
+        # no arm through a border: fingers point away from the wrist — with WRIST_FINGERS or more clear fingers
+        # (thin residual parts sticking out FINGER_LEN r, tips beyond TIP_MIN r) the wrist is opposite their mean
         # direction
-        wdir = _wrist_from_fingers(m, body, dfb, c, r)
+        wdir = _wrist_from_fingers(m, body, dfb, c, r, WRIST_FINGERS)
     if wdir is None:
         d2 = gx[None, :] ** 2 + gy[:, None] ** 2
         outb = (body > 0) & (d2 > (RING * r) ** 2)
