@@ -38,6 +38,8 @@ class HandDetector:
         self.blob_size = int(blob_size)
         self.low_ratio = float(low_ratio)
         self.max_candidates = 4
+        self.two_pass = False  # single images: re-segment with the first palm's colour (measured worse: off)
+        self._palm_learnt = False
         self.min_relative_area = 0.12
         self._frame = 0
         self._gray = None
@@ -53,6 +55,7 @@ class HandDetector:
 
     def reset(self) -> None:
         self.skin.reset()
+        self._palm_learnt = False
         self._frame = 0
         self._faces_small = []
 
@@ -255,7 +258,7 @@ class HandDetector:
                 why = f"second hand, low score {hd.score:.2f}"
             elif hd.extended_fingers == 0 and hd.details.get("area_ratio", 2.0) > 3.5:
                 why = "second hand, not a compact fist"
-            elif hd.confidence < 0.6:
+            elif hd.confidence < 0.4:
                 why = "second hand, low confidence"
             if why:
                 self.last_candidates.append((hd, hd.score, why))
@@ -279,6 +282,17 @@ class HandDetector:
             cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
         t1 = time.perf_counter()
         hands = self._hands_from_small_mask(m, s, faces, (w, h))
+        if self.adapt and self.two_pass and not self._palm_learnt and hands and hands[0].confidence >= 0.5:
+            # no palm seen yet (a single image, or the first frame): re-learn the skin colour from the best hand's
+            # palm disc and segment again (HandyAR's re-learning, within one picture)
+            self.skin.learn_person(self._ycc, self._palm_disc(small, hands[0], s), weight=1.0)
+            p = self.skin.probability(small, self._ycc)
+            m = self._mask_from_prob(p)
+            for (fx, fy, fw, fh) in faces:
+                cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
+            hands2 = self._hands_from_small_mask(m, s, faces, (w, h))
+            if hands2:
+                hands = hands2
         self.last_timings = {"segment": (t1 - t0) * 1000.0, "features": (time.perf_counter() - t1) * 1000.0}
         self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
         if self.adapt and hands:
@@ -291,10 +305,15 @@ class HandDetector:
             return
         ycc = self._ycc if getattr(self, "_ycc", None) is not None and self._ycc.shape == small.shape else \
             shifted_ycc(small)
+        self.skin.learn_person(ycc, self._palm_disc(small, hand, s), weight=0.15)
+        self._palm_learnt = True
+
+    @staticmethod
+    def _palm_disc(small: np.ndarray, hand: Hand, s: float) -> np.ndarray:
         dm = np.zeros(small.shape[:2], np.uint8)
         cx, cy = hand.palm_center
         cv2.circle(dm, (int(cx * s), int(cy * s)), max(1, int(0.7 * hand.palm_radius * s)), 255, -1)
-        self.skin.learn_person(ycc, dm, weight=0.15)
+        return dm
 
     def hands_from_mask(self, mask, image_bgr=None) -> list[Hand]:
         """Features and posture from a binary mask (non-zero = hand) at the image's resolution, e.g. a skin mask
