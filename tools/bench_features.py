@@ -214,6 +214,9 @@ def synth_rows(roots: list, montage: str | None, direct: bool = False) -> list:
                             t = np.array(tips_gt[k])
                             errs.append(min(math.hypot(*(np.array(p) - t)) for p in hand.fingertips))
                     row["tip_err"] = errs
+                if ext and vis:
+                    # every extended finger's tip visible in the mask (not hidden by the other hand, in the image)
+                    row["all_visible"] = all(v for e, v in zip(ext, vis) if e)
                 rows.append(row)
                 if montage and (row["got"] != row["count"] or row["got_posture"] != want):
                     x, y, w, h = cv2.boundingRect(m)
@@ -243,7 +246,11 @@ def summarise_synth(rows) -> dict:
     rel = [r["palm_err"] / r["palm_r"] for r in rows if r["palm_err"] is not None and r["palm_r"]]
     tips = [e for r in rows for e in r.get("tip_err", [])]
     hd = [r for r in rows if r["handedness"] != "unknown"]
-    return {"n": len(rows), "count_ok": sum(r["got"] == r["count"] for r in rows),
+    vis = [r for r in rows if r.get("all_visible", True) and r["key"] != "relaxed"]
+    vthree = [r for r in vis if r["posture"] in ("open", "point", "grab")]
+    return {"vis_n": len(vis), "vis_ok": sum(r["got"] == r["count"] for r in vis),
+            "vis_three_n": len(vthree), "vis_three_ok": sum(r["got_posture"] == r["posture"] for r in vthree),
+            "n": len(rows), "count_ok": sum(r["got"] == r["count"] for r in rows),
             "posture_ok": sum(r["got_posture"] == r["posture"] for r in rows),
             "three_n": len(three), "three_ok": sum(r["got_posture"] == r["posture"] for r in three),
             "palm_med": float(np.median(errs)) if errs else float("nan"),
@@ -265,6 +272,9 @@ def print_synth(rows, label) -> None:
                 [[pct(s["count_ok"], s["n"]), pct(s["three_ok"], s["three_n"]), pct(s["posture_ok"], s["n"]),
                   f"{s['palm_med']:.1f} / {s['palm_p90']:.1f}", f"{s['palm_rel_med']:.2f}",
                   f"{s['tip_med']:.1f} / {s['tip_p90']:.1f}", pct(s["hand_ok"], s["hand_n"])]]))
+    print(f"\nWithout hands whose extended fingertips are hidden (GT fingertips_visible) and without 'relaxed' (GT: 0 "
+          f"extended, but half-curled fingers stick out of the silhouette): finger count {pct(s['vis_ok'], s['vis_n'])}, "
+          f"open/point/grab {pct(s['vis_three_ok'], s['vis_three_n'])}")
     print("\nHandedness by GT side (right / told / all hands; left = the anchor, palm towards the camera): " +
           ", ".join(f"{k} {v[0]}/{v[1]}/{v[2]}" for k, v in s["hand_by_side"].items()))
     keys = sorted({r["key"] for r in rows})
