@@ -189,6 +189,7 @@ class DepthSegmenter:
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
         self.memory = float(memory)
         self.far_weight = 3.0
+        self.split_depth_px = 2.0  # split a blob whose two depth groups are this many low-res px apart (0: off)
         self.hist = None
 
     def _low(self, side, img):
@@ -254,17 +255,61 @@ class DepthSegmenter:
         xr = np.round(xs - d[ys, xs]).astype(int)
         ok = (xr >= 0) & (xr < near.shape[1])
         near_r[ys[ok], xr[ok]] = 1
+        # disparities of the near pixels in both views (for splitting touching hands at different depths)
+        dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
+        dq_r = np.zeros_like(dq)
+        dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
         out = []
         grow = np.ones((5, 5), np.uint8)
-        for side, img, nm in (("left", left, near), ("right", right, near_r)):
+        for side, img, nm, dd in (("left", left, near, dq), ("right", right, near_r, dq_r)):
             gate = cv2.dilate(self._to_input(side, cv2.dilate(nm * 255, np.ones((3, 3), np.uint8))), grow)
             kw = self.kw
             small = img if kw == 1 else cv2.resize(img[: self.work[1] * kw, : self.work[0] * kw], self.work,
                                                    interpolation=cv2.INTER_AREA)
             bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
             m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
-            out.append(cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
+            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+            if self.split_depth_px:
+                m = self._split_by_depth(m, cv2.dilate(self._to_input(side, dd), np.ones((3, 3), np.uint8)))
+            out.append(m)
         return out[0], out[1]
+
+    def _split_by_depth(self, m, dq):
+        """Cut a blob in two where its pixels' disparities form two groups further apart than
+        ``split_depth_px`` (low-res px): the pointer touching the anchor's palm is nearer than it."""
+        import cv2
+
+        n, lab, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8), connectivity=8)
+        for j in range(1, n):
+            if st[j, cv2.CC_STAT_AREA] < 0.02 * m.size:
+                continue
+            sel = (lab == j) & (dq > 0)
+            v = dq[sel]
+            if len(v) < 50:
+                continue
+            t, _ = cv2.threshold(v.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+            lo, hi = v[v <= t], v[v > t]
+            if min(len(lo), len(hi)) < 0.15 * len(v) or (np.median(hi) - np.median(lo)) / 4.0 < self.split_depth_px:
+                continue
+            # two groups, not one hand spanning depths (a tilted hand): a clear valley between the two peaks
+            hist = np.bincount(v // 2, minlength=128).astype(np.float64)
+            hist = np.convolve(hist, np.ones(3) / 3.0, mode="same")
+            tb = int(t) // 2
+            p_lo, p_hi = int(np.argmax(hist[:tb + 1])), tb + 1 + int(np.argmax(hist[tb + 1:]))
+            if p_hi - p_lo < 2 or hist[p_lo:p_hi + 1].min() > 0.5 * min(hist[p_lo], hist[p_hi]):
+                continue
+            # pixels without a disparity go with their nearest labelled neighbour (a small dilation of each side)
+            blob = lab == j
+            near_side = (blob & (dq > t)).astype(np.uint8)
+            far_side = (blob & (dq > 0) & (dq <= t)).astype(np.uint8)
+            k = np.ones((3, 3), np.uint8)
+            for _ in range(3):
+                grow_n = cv2.dilate(near_side, k) & blob & (far_side == 0)
+                grow_f = cv2.dilate(far_side, k) & blob & (near_side == 0)
+                near_side, far_side = near_side | grow_n, far_side | grow_f
+            cut = blob & ~((cv2.dilate(near_side, k) > 0) & (cv2.dilate(far_side, k) > 0))  # a seam between them
+            m[blob & ~cut] = 0
+        return m
 
     @property
     def work_scale(self) -> float:

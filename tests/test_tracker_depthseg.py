@@ -46,3 +46,37 @@ def test_nothing_near_gives_no_masks():
     bg = background(640, 480, 1)
     seg = DepthSegmenter(StereoRig(cal))
     assert seg.masks(bg, np.roll(bg, -8, axis=1)) is None
+
+
+def _two_hands(cal, T_far, T_near):
+    from blender_handar.commands.bench import render_plane
+
+    tex, alpha, A, _ = hand_template()
+    bg = background(640, 480, 2)
+    out = []
+    R = np.eye(4)
+    R[:3, :3], R[:3, 3] = cal.R, np.asarray(cal.T).reshape(3)
+    for K, M, b in ((cal.K1, np.eye(4), bg), (cal.K2, R, np.roll(bg, -8, axis=1))):
+        img = render_plane(K, M @ T_far, tex, alpha, A, (640, 480), b)
+        out.append(render_plane(K, M @ T_near, tex, alpha, A, (640, 480), img))
+    return out
+
+
+def test_touching_hands_at_different_depths_are_split_and_one_tilted_hand_is_not():
+    cal = ideal_rig()
+    seg = DepthSegmenter(StereoRig(cal))
+    # the near hand (0.36 m) overlaps the far one (0.50 m) in the image: one blob by colour
+    left, right = _two_hands(cal, pose_matrix([-0.06, 0.0, 0.50]), pose_matrix([0.05, 0.06, 0.36], 0, 0, 60))
+    ml, _ = seg.masks(left, right)
+    n, _, st, _ = cv2.connectedComponentsWithStats((ml > 0).astype(np.uint8))
+    assert sum(a > 0.02 * ml.size for a in st[1:, cv2.CC_STAT_AREA]) >= 2
+    seg.split_depth_px = 0.0
+    ml0, _ = seg.masks(left, right)
+    n0, _, st0, _ = cv2.connectedComponentsWithStats((ml0 > 0).astype(np.uint8))
+    assert sum(a > 0.02 * ml0.size for a in st0[1:, cv2.CC_STAT_AREA]) == 1     # without the split: merged
+    # a single strongly tilted hand spans depths but is one hand
+    seg = DepthSegmenter(StereoRig(cal))
+    left, right, _ = planar_hand_pair(cal, pose_matrix([0.0, 0.0, 0.42], 0, 50, 0), template=hand_template())
+    ml, _ = seg.masks(left, right)
+    n, _, st, _ = cv2.connectedComponentsWithStats((ml > 0).astype(np.uint8))
+    assert sum(a > 0.02 * ml.size for a in st[1:, cv2.CC_STAT_AREA]) == 1
