@@ -255,6 +255,7 @@ def eval_synth(root: str) -> dict | None:
                     mh = HandDetector().hands_from_mask(((lab == lid) * 255).astype(np.uint8))
                     mhand = mh[0] if mh else None
                 rows.append({"session": base.name, "frame": fr, "key": gt.get("posture_key", gt.get("posture")),
+                             "background": rec.get("background", "?"),
                              "posture": gt.get("posture"), "count": gt.get("extended_fingers"),
                              "got": best.extended_fingers if best else -1, "got_posture": best.posture if best else "none",
                              "mask_got": mhand.extended_fingers if mhand else -1,
@@ -280,6 +281,13 @@ def print_synth(r) -> None:
                   f"{100 * r['posture_acc']:.1f} %", r["fp"], f"{r['palm_err_med']:.1f}"],
                  ["exact render mask (features only)", f"{100 * r['mask_count_acc']:.1f} %",
                   f"{100 * r['mask_posture_acc']:.1f} %", "-", "-"]]))
+    bgs = sorted({str(x["background"]) for x in r["rows"]})
+    print()
+    print(table(["background", "hands", "found (image)", "count ok (image)", "count ok (mask)"],
+                [[b, sum(str(x["background"]) == b for x in r["rows"]),
+                  sum(str(x["background"]) == b and x["got"] >= 0 for x in r["rows"]),
+                  sum(str(x["background"]) == b and x["got"] == x["count"] for x in r["rows"]),
+                  sum(str(x["background"]) == b and x["mask_got"] == x["count"] for x in r["rows"])] for b in bgs]))
     keys = sorted({x["key"] for x in r["rows"]})
     print()
     print(table(["posture key", "hands", "count ok (image)", "count ok (mask)", "predicted counts (image)"],
