@@ -213,3 +213,16 @@ def test_real_photos_accuracy_and_no_faces():
 def test_silhouettes_accuracy_subset():
     r = _bench().eval_sil(step=10)
     assert r["acc"] >= 0.78, r["acc"]  # target 0.90: gap reported in docs/perception.md
+
+
+def test_flat_skin_coloured_poster_is_not_a_hand():
+    img = np.full((480, 640, 3), (200, 200, 205), np.uint8)
+    cv2.rectangle(img, (30, 60), (230, 300), SKIN_BGR, -1)  # flat paint, hand-sized, skin-coloured
+    m = draw_hand(np.zeros((480, 640), np.uint8), 4, cx=450, cy=300, R=45, thumb=True)
+    shade = np.linspace(0.75, 1.1, 480)[:, None, None]  # a real hand is shaded
+    hand = np.clip(np.array(SKIN_BGR, np.float32)[None, None, :] * shade, 0, 255).astype(np.uint8)
+    img[m > 0] = np.broadcast_to(hand, img.shape)[m > 0]
+    det = HandDetector()
+    hands = det.detect(img)
+    assert len(hands) == 1 and hands[0].palm_center[0] > 330
+    assert any("flat colour" in why for _, why in det.rejected_candidates())

@@ -18,6 +18,9 @@ from .features import Hand, analyse_mask
 from .skin import SkinModel, shifted_ycc, to_bgr8
 
 
+FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
+
+
 class HandDetector:
     """Finds up to ``max_hands`` hands, largest first. Holds an adaptive skin model: on a sequence, call
     :meth:`detect` on every frame and the person's skin colour (from the face and from the palms found) is
@@ -155,6 +158,12 @@ class HandDetector:
             band = g[max(0, y - bh):max(0, y), x:x + w]
             med = float(np.median(g[::4, ::4])) if g.size else 128.0
             out["dark_above"] = float(np.mean(band < 0.45 * med)) if band.size else 0.0
+            # shading spread inside the blob: skin is shaded and textured, paint, paper and walls are flat
+            sel = (win == j)
+            vals = g[y0:y1, x0:x1][sel]
+            if vals.size > 20:
+                lo, hi = np.percentile(vals, [10, 90])
+                out["shade"] = float(hi - lo)
         return out
 
     def _score(self, hand: Hand, img_wh, face_boxes, trusted: bool = False) -> tuple[float, str]:
@@ -182,6 +191,9 @@ class HandDetector:
         ar = hand.details.get("area_ratio", 2.0)
         dark = hand.details.get("dark_above", 0.0)
         frag = hand.details.get("frag", 0.0)
+        shade = hand.details.get("shade", 255.0)
+        if not trusted and shade < FLAT_SHADE:
+            return 0.0, f"flat colour (shading spread {shade:.0f}): paint, paper or wall"
         if dark >= 0.7 and hand.extended_fingers <= 3:
             return 0.0, f"dark above ({dark:.2f}): hair over a face"
         if dark >= 0.5 and frag >= 0.15:
