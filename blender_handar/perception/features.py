@@ -467,8 +467,15 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
                 continue
             if L < FINGER_ELONG * width:
                 continue  # short and wide: a knuckle or a bulge, not a finger
+            sel_j = np.nonzero(labs == j)[0]
+            # the width across the finger(s) away from the rounded tip: the length of the level curves of the
+            # distance from the body at 25-45 % of the length (area / length underestimates short ones)
+            t_ = max(0.15 * r, 1.5)
+            dj = dd[sel_j]
+            bw = [float(np.count_nonzero((dj >= q * L) & (dj < q * L + t_))) / t_ for q in (0.25, 0.45)]
+            width = max(width, float(np.median(bw)))
             fingers.append({"n": 1, "tip": np.array([xs[i], ys[i]], np.float64), "dtip": float(dc[i]), "len": L,
-                            "width": width, "sel": np.nonzero(labs == j)[0], "kind": "residual",
+                            "width": width, "sel": sel_j, "kind": "residual",
                             "angle": _ang(fdir, tv)})
         pts_res = (xs, ys, rx, ry, dc)
         # touching fingers count by width, in finger widths measured on this hand when two or more fingers stand
