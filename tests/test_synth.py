@@ -356,3 +356,19 @@ def test_cycles_engine_renders_skin_where_the_mask_says(tmp_path):
     skin = img[hand].mean(axis=0)  # BGR
     assert 40 < skin.mean() < 250 and skin[2] > skin[0]  # lit, not blown out, reddish like skin
     assert np.abs(skin - img[bg].mean(axis=0)).max() > 10  # the hand is where the mask says it is
+
+
+def test_rig_options_reach_the_calibration_file(tmp_path):
+    out = tmp_path / "rig"
+    r = _synth(out, "--preset", "static", "--frames", "1", "--size", "128x96", "--baseline", "0.1", "--focal", "150",
+               "--no-masks", "--image-format", "bmp")
+    assert r.returncode == 0, r.stderr[-2000:]
+    cal = load_stereo(out / "calibration.yml")
+    assert cal.image_size == (128, 96) and np.allclose(cal.T.ravel(), [-0.1, 0, 0]) and np.allclose(cal.R, np.eye(3))
+    assert np.isclose(cal.K1[0, 0], 150) and np.allclose(cal.K1, cal.K2) and not np.any(cal.D1)
+    assert cv2.imread(str(out / "right" / "000000.bmp")).shape == (96, 128, 3)
+    assert not (out / "masks").exists() and "masks" not in json.loads((out / "session.json").read_text())
+    row = _gt(out)[0]["hands"][0]
+    (ul, vl), (ur, vr) = row["palm_center_px"]["left"], row["palm_center_px"]["right"]
+    z = row["palm_center_m"][2]
+    assert abs(vl - vr) < 1e-6 and np.isclose(ul - ur, 150 * 0.1 / z, atol=1e-3)  # disparity f*B/Z
