@@ -17,15 +17,27 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
 3. Fingers: (a) residual = hand minus body, keeping pixels at least ``SPLIT`` r away from the body (drops edge
    slivers and separates spread fingers joined by webbing). A residual component is a finger when it sticks out
    at least ``FINGER_LEN`` r from the body, is at least ``FINGER_ELONG`` times as long as it is wide, its tip lies
-   at least ``TIP_MIN`` r from c and it does not point back towards the wrist (``MAX_FINGER_ANGLE``); it counts
-   round(width / ``FINGER_WIDTH`` r) fingers. (b) A block of touching fingers: when the body reaches more than
-   ``BLOCK_START`` + ``BLOCK_LEN`` r from c along the finger direction (and at least ``BLOCK_VS_TIPS`` of the
-   farthest separate fingertip's distance), the part beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) fingers (1-4).
+   at least ``TIP_MIN`` r from c and it does not point back towards the wrist (``MAX_FINGER_ANGLE``). Its width is
+   the length of the level curves of the distance to the body at 25-45 % of its length; it counts
+   floor(width / fw + ``WIDTH_ROUND``) fingers, fw = the mean width of the hand's two narrowest fingers (within
+   0.3-``FINGER_WIDTH_MAX`` r), else ``FINGER_WIDTH`` r; a wide component counts at least as many fingers as it
+   has separate pieces in bands at 35/55/75 % of its length (a V of spread fingers joined at the roots).
+   (b) A block of touching fingers: when the body reaches more than ``BLOCK_START`` + ``BLOCK_LEN`` r from c along
+   the finger direction (and at least ``BLOCK_VS_TIPS`` of the farthest separate fingertip's distance), the part
+   beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) (1-4).
+   The total is at most 5.
 4. Thumb: the outermost tip when it stands apart from the others by more than 28 degrees (or a lone finger more
    than 55 degrees from the hand axis); handedness follows from the thumb's side, assuming the palm faces the
    camera (thumb on the image's left of the wrist->fingers axis -> left hand).
 5. Palm centre: the centre of the inscribed circle of the palm alone (the body within 1.3 r of c, without forearm
-   and without a finger block): the whole silhouette's maximum drifts towards the knuckles when the fingers are together.
+   and without a finger block): the whole silhouette's maximum drifts towards the knuckles when the fingers are
+   together. When the forearm is in view with a clear wrist (the narrowest slice 0.6-2.4 r towards the arm,
+   narrower than ``PALM_WRIST_NARROW`` palm widths), the centre is moved along the axis to ``PALM_FROM_WRIST`` r
+   above the wrist (by at most 0.8 r).
+
+Known limits: fingers hidden behind the other hand (pieces further than 0.35 r from the hand are dropped); a
+thumb held against the side of the palm is not counted; tightly cropped masks whose knuckles touch the top border
+can take that border for the arm's entry.
 """
 
 from __future__ import annotations
