@@ -416,7 +416,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
     # 2. body = the hand opened with a disc of OPEN_R r: single fingers vanish, the palm, the forearm and blocks
     # of fingers held together stay; the residual holds the fingers
     ko = max(1, int(round(OPEN_R * r)))
-    body = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ko + 1, 2 * ko + 1)))
+    # (opening by distance transforms: erode = farther than ko from the background, the image border not
+    # counting as background; dilate back = within ko of the eroded set; ~3x cheaper than morphologyEx)
+    dt_in = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_REPLICATE), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    core = (dt_in > ko).astype(np.uint8)
+    body = ((cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= ko) & (m > 0)).astype(np.uint8) if core.any() \
+        else np.zeros_like(m)
     gx = np.arange(W, dtype=np.float32) - np.float32(c[0])
     gy = np.arange(H, dtype=np.float32) - np.float32(c[1])
 
