@@ -296,6 +296,9 @@ def test_camera_from_palm_is_consistent(distorted_session):
             assert np.allclose(M[:3, 3], h["palm_center_m"], atol=1e-6)
             assert np.allclose(M[3], [0, 0, 0, 1])
             assert 0 <= h["extended_fingers"] <= 5 and len(h["fingertips_m"]) == 5
+            joints = np.array(h["joints_m"])
+            assert joints.shape == (5, 4, 3) and np.allclose(joints[:, 3], h["fingertips_m"], atol=2e-5)
+            assert np.array(h["joints_px"]["right"]).shape == (5, 4, 2)
             assert h["role"] == ("anchor" if h["side"] == "left" else "pointer")
 
 

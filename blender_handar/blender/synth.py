@@ -251,6 +251,13 @@ class Renderer:
         }
         if h.role == "pointer":
             rec["grab_point_m"] = G.r6(G.transform(M, pts["grab_point"][None])[0])
+        # skeleton joints, thumb first: thumb CMC, MCP, IP, tip; fingers MCP, PIP, DIP, tip (left camera frame)
+        joints = np.vstack([G.transform(M, pts["joints"][f]) for f in P.FINGERS])
+        rec["joints_m"] = G.r6(joints.reshape(5, 4, 3), 5)
+        rec["joints_px"] = {}
+        for view, (R, T, D) in (("left", (None, None, cal.D1)), ("right", (cal.R, cal.T, cal.D2))):
+            uvj = G.project(joints, cal.K1 if view == "left" else cal.K2, D, R, T)
+            rec["joints_px"][view] = G.r6(uvj.reshape(5, 4, 2), 2)
         allpts = np.vstack([centre[None], tips])
         visible = True
         for view, (R, T, D) in (("left", (None, None, cal.D1)), ("right", (cal.R, cal.T, cal.D2))):
