@@ -50,7 +50,7 @@ import numpy as np
 
 WORK_RADIUS = 12.0   # analysis scale: the mask is resampled so that the palm radius is about this many pixels
 RING = 1.45          # palm disc outside which the forearm is looked for (in palm radii)
-OPEN_R = 0.5         # radius of the opening disc that separates fingers from the body
+OPEN_R = 0.45         # radius of the opening disc that separates fingers from the body
 SPLIT = 0.2          # residual pixels nearer than this to the body are edge slivers / webbing
 FINGER_LEN = 0.5     # a finger sticks out at least this far from the body
 FINGER_ELONG = 0.9   # ... and is at least this many times as long as wide
