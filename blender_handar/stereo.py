@@ -215,12 +215,14 @@ def outline_prior_plane(cl, cr, nbins: int = 24, threshold_px: float = 2.5):
     return fit[0]
 
 
-def outline_disparity(cl, cr, nbins: int = 24):
+def outline_disparity(cl, cr, nbins: int = 24, spread: bool = False):
     """Robust disparity of a hand from its two rectified outlines: the median over row bands of the shifts of the
     outline's left and right extremes (palm centres from a distance transform need not be the same physical point,
-    the outline's extremes on a row nearly are). Returns (disparity, vertical overlap 0..1) or (None, overlap)."""
+    the outline's extremes on a row nearly are). Returns (disparity, vertical overlap 0..1) or (None, overlap); with ``spread``
+    also the median absolute deviation of the row shifts (px): small for the same hand seen twice, large for two
+    different outlines."""
     if len(cl) < 3 or len(cr) < 3:
-        return None, 0.0
+        return (None, 0.0, np.inf) if spread else (None, 0.0)
     ya0, ya1 = cl[:, 1].min(), cl[:, 1].max()
     yb0, yb1 = cr[:, 1].min(), cr[:, 1].max()
     lo, hi = max(ya0, yb0), min(ya1, yb1)
@@ -228,13 +230,16 @@ def outline_disparity(cl, cr, nbins: int = 24):
     # forearm the left view's features cut off); only the common rows are compared
     overlap = max(0.0, hi - lo) / max(ya1 - ya0, 1e-9)
     if hi - lo < 4:
-        return None, overlap
+        return (None, overlap, np.inf) if spread else (None, overlap)
     el = _row_extents(cl, lo, hi, nbins)
     er = _row_extents(cr, lo, hi, nbins)
     d = (el - er).ravel()
     d = d[np.isfinite(d)]
     if len(d) < 3:
-        return None, overlap
+        return (None, overlap, np.inf) if spread else (None, overlap)
+    if spread:
+        med = float(np.median(d))
+        return med, overlap, float(np.median(np.abs(d - med)))
     return float(np.median(d)), overlap
 
 
@@ -259,9 +264,11 @@ def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings)
             size = abs(math.log(max(rl, 1e-3) / max(rr, 1e-3)))
             if size > 0.5:
                 continue
-            d, overlap = outline_disparity(Lo[i], Ro[j])
+            d, overlap, mad = outline_disparity(Lo[i], Ro[j], spread=True)
             if d is not None and overlap >= settings.min_row_overlap:
-                c = (1.0 - overlap) * 2.0
+                # the same hand's outlines shift alike on every row; another hand's do not (this also
+                # separates the two hands when the right view's blobs carry no posture)
+                c = (1.0 - overlap) * 2.0 + min(2.0, mad / max(0.25 * rr, 2.0))
             else:  # no outlines, or outlines cut differently in the two views (e.g. at the wrist): palm centres
                 dv = abs(Lc[i, 1] - Rc[j, 1])
                 tol = settings.max_row_error_px + 0.25 * max(rl, rr)

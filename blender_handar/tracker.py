@@ -46,6 +46,10 @@ class TrackerSettings:
     segmentation: str = "depth"      # "depth": skin colour learnt from what is near (stereo) and gated by depth;
     #                                  "colour": the detector's own skin model only (single-image perception)
     depth_factor: int = 4            # depth segmentation works at 1/4 resolution (160x120 for 640x480)
+    right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
+    #                                  by distance transform: all that association and the dense stereo need;
+    #                                  fingertips take their depth from the dense outline samples) or "full" (the
+    #                                  detector's features on the right view too: ~2x the features cost)
 
 
 @dataclasses.dataclass
@@ -143,6 +147,58 @@ def _order_fingertips(hand, tips3):
     return [tips3[i] for i in idx]
 
 
+class OutlineHand:
+    """A right-view hand reduced to what stereo needs (outline, palm disc, bbox, area): no fingertips, posture or
+    count, which association then does not compare. Built from a depth-gated mask blob in ~0.1 ms, against a few
+    ms for the detector's full features."""
+
+    __slots__ = ("contour", "bbox", "area", "palm_center", "palm_radius", "fingertips", "valleys",
+                 "thumb_index", "posture", "extended_fingers", "confidence", "handedness", "direction")
+
+    def __init__(self, contour, bbox, area, palm_center, palm_radius):
+        self.contour, self.bbox, self.area = contour, bbox, area
+        self.palm_center, self.palm_radius = palm_center, palm_radius
+        self.fingertips, self.valleys = [], []
+        self.thumb_index = self.posture = self.extended_fingers = None
+        self.confidence, self.handedness, self.direction = 0.0, "unknown", (0.0, -1.0)
+
+    def scaled(self, s: float) -> "OutlineHand":
+        x, y, w, h = self.bbox
+        return OutlineHand(np.round(self.contour.astype(np.float64) * s).astype(np.int32),
+                           (int(round(x * s)), int(round(y * s)), int(round(w * s)), int(round(h * s))),
+                           self.area * s * s, (self.palm_center[0] * s, self.palm_center[1] * s),
+                           self.palm_radius * s)
+
+
+def outline_hands(mask, max_hands: int = 3, min_area_frac: float = 0.004, min_relative: float = 0.15) -> list:
+    """The largest blobs of a 0/255 (or 0/1) mask as :class:`OutlineHand` (mask coordinates), largest first."""
+    import cv2
+
+    m01 = (np.asarray(mask) > 0).astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+    if n <= 1:
+        return []
+    H, W = m01.shape
+    order = np.argsort(-st[1:, cv2.CC_STAT_AREA]) + 1
+    biggest = st[order[0], cv2.CC_STAT_AREA]
+    out = []
+    for j in order[:max_hands]:
+        x, y, w, h, a = (int(v) for v in st[j])
+        if a < max(12, min_area_frac * H * W) or a < min_relative * biggest:
+            break
+        x0, y0, x1, y1 = max(0, x - 1), max(0, y - 1), min(W, x + w + 1), min(H, y + h + 1)
+        crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
+        cs, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cs:
+            continue
+        c = max(cs, key=len).reshape(-1, 2) + np.array([x0, y0], np.int32)
+        dt = cv2.distanceTransform(crop, cv2.DIST_L2, 5)
+        _, r, _, (px, py) = cv2.minMaxLoc(dt)
+        out.append(OutlineHand(c.astype(np.int32), (x, y, w, h), float(a), (float(px + x0), float(py + y0)),
+                               float(r)))
+    return out
+
+
 class DepthSegmenter:
     """Hands are the nearest things: a coarse disparity map (cv2.StereoSGBM at 1/``factor`` resolution of the
     rectified pair) marks what lies within arm's reach; a colour model is learnt per frame from it (chroma histogram
@@ -192,13 +248,39 @@ class DepthSegmenter:
         self.split_depth_px = 2.0  # split a blob whose two depth groups are this many low-res px apart (0: off)
         self.hist = None
 
-    def _low(self, side, img):
+    def _half(self, img):
+        """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
+        for a direct 1/3 or 1/4 INTER_AREA reduction), or None for odd sizes. Shared by both reductions below."""
+        import cv2
+
+        h, w = img.shape[:2]
+        if w % 2 or h % 2:
+            return None
+        return cv2.resize(img, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+
+    def _low(self, side, img, half=None):
         import cv2
 
         if self.maps is None:
+            if half is not None and self.k % 2 == 0:
+                return cv2.resize(half, self.low, interpolation=cv2.INTER_AREA)  # 2x again (k = 4)
             return cv2.resize(img, self.low, interpolation=cv2.INTER_AREA)
         mx, my = self.maps[0 if side == "left" else 1]
         return cv2.remap(img, mx, my, cv2.INTER_LINEAR)
+
+    def _small(self, img, half=None):
+        """The image at the detector's work resolution (1/kw)."""
+        import cv2
+
+        kw = self.kw
+        if kw == 1:
+            return img
+        if half is not None and kw == 2:
+            return half
+        if half is not None and kw == 3:
+            # 2x area + 1.5x bilinear: nearly the 3x box filter, at a quarter of its cost
+            return cv2.resize(half, self.work, interpolation=cv2.INTER_LINEAR)
+        return cv2.resize(img[: self.work[1] * kw, : self.work[0] * kw], self.work, interpolation=cv2.INTER_AREA)
 
     def _to_input(self, side, mask_rect):
         """A low-res rectified mask -> a work-resolution mask in the input image's coordinates."""
@@ -218,7 +300,8 @@ class DepthSegmenter:
             from .perception.skin import to_bgr8
 
             left, right = to_bgr8(left), to_bgr8(right)
-        ll, rl = self._low("left", left), self._low("right", right)
+        hl_, hr_ = self._half(left), self._half(right)
+        ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
         d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
         d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
@@ -261,11 +344,9 @@ class DepthSegmenter:
         dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
         out = []
         grow = np.ones((5, 5), np.uint8)
-        for side, img, nm, dd in (("left", left, near, dq), ("right", right, near_r, dq_r)):
+        for side, img, half, nm, dd in (("left", left, hl_, near, dq), ("right", right, hr_, near_r, dq_r)):
             gate = cv2.dilate(self._to_input(side, cv2.dilate(nm * 255, np.ones((3, 3), np.uint8))), grow)
-            kw = self.kw
-            small = img if kw == 1 else cv2.resize(img[: self.work[1] * kw, : self.work[0] * kw], self.work,
-                                                   interpolation=cv2.INTER_AREA)
+            small = self._small(img, half)
             bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
             m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
             m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
@@ -385,7 +466,10 @@ class Tracker:
                     t_f = time.perf_counter()
                     k = self.segmenter.work_scale
                     hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(ms[0]) or []]
-                    hr = [h.scaled(k) for h in self.detectors[1].hands_from_mask(ms[1]) or []]
+                    if self.settings.right_features == "outline":
+                        hr = [h.scaled(k) for h in outline_hands(ms[1])] if hl else []
+                    else:
+                        hr = [h.scaled(k) for h in self.detectors[1].hands_from_mask(ms[1]) or []]
                     timings["features"] = (time.perf_counter() - t_f) * 1000.0
                     if not hl or not hr:
                         hl = hr = None
