@@ -215,8 +215,8 @@ def test_offset_and_image_size_map_back():
 
 def test_silhouettes_subset_accuracy():
     """Every 10th real silhouette (973 masks) through HandDetector.hands_from_mask, as tools/bench_features.py
-    does. Achieved 88.5 % (all 9,724: 88.9 %; target 90 % not reached, see tools/bench_features.py)."""
+    does. Achieved 89.8 % (all 9,724: 89.3 %; target 90 % not reached, see tools/bench_features.py)."""
     sys.path.insert(0, str(ROOT / "tools"))
     import bench_features
     r = bench_features.eval_sil(step=10, montage=None)
-    assert r["acc"] >= 0.87, r["acc"]
+    assert r["acc"] >= 0.89, r["acc"]
