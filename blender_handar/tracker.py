@@ -46,6 +46,8 @@ class TrackerSettings:
     segmentation: str = "depth"      # "depth": skin colour learnt from what is near (stereo) and gated by depth;
     #                                  "colour": the detector's own skin model only (single-image perception)
     depth_factor: int = 4            # depth segmentation works at 1/4 resolution (160x120 for 640x480)
+    depth_interval: int = 2          # tracking: the depth map (SGBM) is recomputed every this many pairs while
+    #                                  hands are tracked (every pair when none are, or in independent mode)
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
     #                                  by distance transform: all that association and the dense stereo need;
     #                                  fingertips take their depth from the dense outline samples) or "full" (the
@@ -247,6 +249,11 @@ class DepthSegmenter:
         self.far_weight = 3.0
         self.split_depth_px = 2.0  # split a blob whose two depth groups are this many low-res px apart (0: off)
         self.hist = None
+        self.interval = 1      # full depth pass every this many frames while tracking (Tracker: depth_interval)
+        self.drift_px = 1      # gate widening per frame of reuse, work pixels (~3 px at 640x480)
+        self._cache = None
+        self._age = 0
+        self.last_cached = False  # the last masks() reused the depth of an earlier pair
 
     def _half(self, img):
         """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
@@ -292,8 +299,13 @@ class DepthSegmenter:
         ix, iy = self.inverse[0 if side == "left" else 1]
         return cv2.remap(mask_rect, ix, iy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
-    def masks(self, left, right):
-        """(left mask, right mask) at work resolution, or None when nothing lies within reach."""
+    def masks(self, left, right, refresh: bool = True):
+        """(left mask, right mask) at work resolution, or None when nothing lies within reach.
+
+        ``refresh=False`` (tracking, hands found last frame): the disparity map, near region and colour model of
+        the last full pass are reused for up to ``interval - 1`` frames (the gate is widened by ``drift_px`` work
+        pixels per frame of age for the hands' motion); only the colour back-projection and the gate run on
+        these pairs (~1/3 of the cost)."""
         import cv2
 
         if not (left.dtype == np.uint8 and left.ndim == 3 and left.shape[2] == 3):
@@ -301,6 +313,14 @@ class DepthSegmenter:
 
             left, right = to_bgr8(left), to_bgr8(right)
         hl_, hr_ = self._half(left), self._half(right)
+        if (not refresh and self.interval > 1 and self._cache is not None and self.hist is not None
+                and self._age < self.interval - 1):
+            self._age += 1
+            self.last_cached = True
+            return self._views(left, right, hl_, hr_, *self._cache, extra=self._age * self.drift_px)
+        self._cache = None
+        self._age = 0
+        self.last_cached = False
         ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
         d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
         d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
@@ -342,16 +362,29 @@ class DepthSegmenter:
         dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
         dq_r = np.zeros_like(dq)
         dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
+        # what the other views need, at input work resolution (also reused by the frames in between)
+        k3 = np.ones((3, 3), np.uint8)
+        cache = []
+        for side, nm, dd in (("left", near, dq), ("right", near_r, dq_r)):
+            cache.append((self._to_input(side, cv2.dilate(nm * 255, k3)),
+                          cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
+        self._cache = (ratio, cache)
+        return self._views(left, right, hl_, hr_, ratio, cache)
+
+    def _views(self, left, right, hl_, hr_, ratio, cache, extra: int = 0):
+        import cv2
+
         out = []
-        grow = np.ones((5, 5), np.uint8)
-        for side, img, half, nm, dd in (("left", left, hl_, near, dq), ("right", right, hr_, near_r, dq_r)):
-            gate = cv2.dilate(self._to_input(side, cv2.dilate(nm * 255, np.ones((3, 3), np.uint8))), grow)
+        g = 5 + 2 * int(extra)
+        grow = np.ones((g, g), np.uint8)
+        for img, half, (gate0, dd) in ((left, hl_, cache[0]), (right, hr_, cache[1])):
+            gate = cv2.dilate(gate0, grow)
             small = self._small(img, half)
             bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
             m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
             m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-            if self.split_depth_px:
-                m = self._split_by_depth(m, cv2.dilate(self._to_input(side, dd), np.ones((3, 3), np.uint8)))
+            if dd is not None:
+                m = self._split_by_depth(m, dd)
             out.append(m)
         return out[0], out[1]
 
@@ -428,10 +461,12 @@ class Tracker:
             st = self.settings.stereo
             self.segmenter = DepthSegmenter(self.rig, self.settings.depth_factor, st.z_min_m, st.z_max_m,
                                             self.settings.detector_work_width)
+            self.segmenter.interval = max(1, int(self.settings.depth_interval))
         self._lock = threading.Lock()
         self.reset()
 
     def reset(self) -> None:
+        self._had_hands = False
         self.tracks: list[_Track] = []
         self.next_id = 1
         self.frame = 0
@@ -460,7 +495,7 @@ class Tracker:
             t0 = time.perf_counter()
             hl = hr = None
             if self.segmenter is not None:
-                ms = self.segmenter.masks(left, right)
+                ms = self.segmenter.masks(left, right, refresh=self.independent or not self._had_hands)
                 timings["segment"] = (time.perf_counter() - t0) * 1000.0
                 if ms is not None:
                     t_f = time.perf_counter()
@@ -487,6 +522,15 @@ class Tracker:
                     stereo.append(sh)
             t2 = time.perf_counter()
             meas = [m for m in (self._measure(sh) for sh in stereo) if m is not None]
+            if self.segmenter is not None and self.segmenter.last_cached and ms is not None:
+                # a pair segmented with an earlier pair's depth gate sees a hand entering the view only in part
+                # (cut by the stale gate): such pairs only update the hands already tracked, they start none
+                meas = [m for m in meas if any(tr.position is not None and float(np.linalg.norm(
+                    m.center - tr.position)) <= self.settings.match_gate_m for tr in self.tracks)]
+            # the next pair may reuse this pair's depth when hands were found and none are close to each other
+            # (the pointer touching the anchor is split by fresh depth only)
+            self._had_hands = bool(meas) and all(
+                float(np.linalg.norm(a.center - b.center)) > 0.15 for i, a in enumerate(meas) for b in meas[i + 1:])
             t3 = time.perf_counter()
             hands = self._update(meas, float(t))
             t4 = time.perf_counter()
@@ -606,8 +650,9 @@ class Tracker:
         if anchor is not None and (id(anchor) not in seen or seen[id(anchor)].hand.posture != "open"):
             # the anchor is out of sight or not open: a hand that appeared since it was last open, open and with
             # a pose, takes over at once (most likely the anchor itself, re-detected beyond the identity gate)
+            # (only when the anchor itself is out of sight: a newcomer next to a visible anchor is the other hand)
             newcomers = [tr for tr in self.tracks if tr is not anchor and id(tr) in seen
-                         and tr.created > anchor.last_open
+                         and id(anchor) not in seen and tr.created > anchor.last_open
                          and seen[id(tr)].hand.posture == "open" and seen[id(tr)].pose is not None]
             if newcomers:
                 anchor.role = "pointer"

@@ -80,3 +80,36 @@ def test_touching_hands_at_different_depths_are_split_and_one_tilted_hand_is_not
     ml, _ = seg.masks(left, right)
     n, _, st, _ = cv2.connectedComponentsWithStats((ml > 0).astype(np.uint8))
     assert sum(a > 0.02 * ml.size for a in st[1:, cv2.CC_STAT_AREA]) == 1
+
+
+def test_depth_reuse_between_full_passes_keeps_the_hand():
+    cal, left, right, truth = scene()
+    seg = DepthSegmenter(StereoRig(cal))
+    seg.interval = 2
+    full = seg.masks(left, right, refresh=True)
+    assert not seg.last_cached
+    reused = seg.masks(left, right, refresh=False)       # the depth of the last pass, gate widened a little
+    assert seg.last_cached
+    for a, b in zip(full, reused):
+        inter = np.logical_and(a > 0, b > 0).sum()
+        assert inter > 0.95 * (a > 0).sum() and (b > 0).sum() < 1.1 * (a > 0).sum()
+    seg.masks(left, right, refresh=False)                 # interval 2: the next one is a full pass again
+    assert not seg.last_cached
+    seg.masks(left, right, refresh=True)
+    assert not seg.last_cached
+
+
+def test_outline_hands_give_the_right_view_outline_and_palm_disc():
+    from blender_handar.tracker import outline_hands
+
+    m = np.zeros((160, 213), np.uint8)
+    cv2.circle(m, (60, 80), 20, 255, -1)                  # a "palm" ...
+    cv2.rectangle(m, (55, 20), (65, 80), 255, -1)         # ... with a "finger"
+    cv2.circle(m, (170, 80), 3, 255, -1)                  # a speck: far too small next to it
+    hs = outline_hands(m)
+    assert len(hs) == 1
+    h = hs[0]
+    assert abs(h.palm_center[0] - 60) <= 2 and abs(h.palm_center[1] - 80) <= 3 and 18 <= h.palm_radius <= 21
+    assert h.contour[:, 1].min() <= 21 and h.posture is None and h.fingertips == []
+    h3 = h.scaled(3.0)
+    assert abs(h3.palm_radius - 3 * h.palm_radius) < 1e-9 and h3.contour[:, 1].min() == 3 * h.contour[:, 1].min()
