@@ -39,7 +39,7 @@ class StereoSettings:
     min_plane_points: int = 12
     plane_for_open_only: bool = True  # palm plane (pose) for open(-ish, >= 3 fingers) hands only; others (point,
     #                                   grab): fingertip depths only, a fraction of the work
-    center_from_tip_r: float = 3.7  # open hand: palm centre this many palm radii from the far end (0: off)
+    center_from_tip_r: float = 3.2  # open hand: palm centre this many palm radii from the far end (0: off)
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
     outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
