@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import cv2
 import numpy as np
@@ -559,6 +560,19 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
     return out, np.column_stack([gx[ind], gy[ind], g["d"][ind]])
 
 
+_TLS = threading.local()
+
+
+def _rng():
+    """A per-thread generator reset to seed 1's state (~10x cheaper than ``np.random.default_rng(1)``)."""
+    g = getattr(_TLS, "rng", None)
+    if g is None:
+        g = _TLS.rng = np.random.default_rng(1)
+        _TLS.state = g.bit_generator.state
+    g.bit_generator.state = _TLS.state
+    return g
+
+
 def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None):
     """RANSAC fit of d = a*u + b*v + c (a plane in space is exactly an affine disparity in a rectified pair).
     Returns ((a, b, c), inlier mask) or None."""
@@ -566,7 +580,8 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
     n = len(p)
     if n < 3:
         return None
-    rng = np.random.default_rng(1) if rng is None else rng
+    if rng is None:  # the same draws on every call (reproducible), without building a generator each time
+        rng = _rng()
     u0, v0 = p[:, 0].mean(), p[:, 1].mean()  # centred for conditioning
     A = np.column_stack([p[:, 0] - u0, p[:, 1] - v0, np.ones(n)])
     idx = np.argsort(rng.random((iterations, n)), axis=1)[:, :3] if n < 64 else rng.integers(0, n, (iterations, 3))

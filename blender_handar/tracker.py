@@ -46,7 +46,7 @@ class TrackerSettings:
     segmentation: str = "depth"      # "depth": skin colour learnt from what is near (stereo) and gated by depth;
     #                                  "colour": the detector's own skin model only (single-image perception)
     depth_factor: int = 4            # depth segmentation works at 1/4 resolution (160x120 for 640x480)
-    depth_interval: int = 2          # tracking: the depth map (SGBM) is recomputed every this many pairs while
+    depth_interval: int = 3          # tracking: the depth map (SGBM) is recomputed every this many pairs while
     #                                  hands are tracked (every pair when none are, or in independent mode)
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
     #                                  by distance transform: all that association and the dense stereo need;
@@ -393,6 +393,11 @@ class DepthSegmenter:
         ``split_depth_px`` (low-res px): the pointer touching the anchor's palm is nearer than it."""
         import cv2
 
+        v_all = dq[(m > 0) & (dq > 0)]
+        if len(v_all) < 50:
+            return m
+        if (int(v_all.max()) - int(v_all.min())) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
+            return m
         n, lab, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8), connectivity=8)
         for j in range(1, n):
             if st[j, cv2.CC_STAT_AREA] < 0.02 * m.size:

@@ -214,16 +214,23 @@ def run(args) -> int:
     stages = ["rectify", "segment", "features", "stereo", "pose", "filter"]
     acc = {k: [] for k in stages}
     totals = []
+    cpus = []  # CPU time of this thread per pair: what other processes on a loaded machine do not inflate
     found = 0
+    import os
+
+    load0 = os.getloadavg()
     dt_period = 1.0 / 30.0
     for k in range(args.warmup + args.frames):
         left, right, _ = pairs[k % len(pairs)]
         t = k * dt_period
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         res = tracker.process(left, right, t)
         el = time.perf_counter() - t0
+        cpu = time.thread_time() - c0
         if k >= args.warmup:
             totals.append(el * 1000.0)
+            cpus.append(cpu * 1000.0)
             for s in stages:
                 acc[s].append(res.timings.get(s, 0.0))
             found += any(hh.camera_from_palm is not None for hh in res.hands)
@@ -233,7 +240,10 @@ def run(args) -> int:
     out = {"source": source, "image_size": [w, h], "frames": args.frames, "threads": cv2.getNumThreads(),
            "stage_ms_median": med, "stage_ms_mean": mean, "total_ms_mean": total_mean,
            "total_ms_median": float(np.median(totals)), "pairs_per_second": 1000.0 / total_mean,
-           "pose_rate": found / args.frames}
+           "pose_rate": found / args.frames, "cpu_ms_mean": float(np.mean(cpus)),
+           "cpu_ms_median": float(np.median(cpus)), "pairs_per_cpu_second": 1000.0 / float(np.mean(cpus)),
+           "pairs_per_second_median": 1000.0 / float(np.median(totals)),
+           "load_average": [round(v, 2) for v in load0]}
     if args.json:
         print(json.dumps(out))
     else:
@@ -241,8 +251,11 @@ def run(args) -> int:
         for s in stages:
             print(f"{s:<10} {med[s]:>10.3f} {mean[s]:>10.3f}")
         print(f"{'total':<10} {out['total_ms_median']:>10.3f} {total_mean:>10.3f}")
-        print(f"stereo pairs per second: {out['pairs_per_second']:.0f}   (pose found in "
-              f"{100 * out['pose_rate']:.0f} % of pairs)")
+        print(f"{'cpu':<10} {out['cpu_ms_median']:>10.3f} {out['cpu_ms_mean']:>10.3f}   (this thread's CPU time)")
+        print(f"stereo pairs per second: {out['pairs_per_second']:.0f} wall (mean), "
+              f"{out['pairs_per_second_median']:.0f} wall (median), {out['pairs_per_cpu_second']:.0f} per CPU "
+              f"second   (pose found in {100 * out['pose_rate']:.0f} % of pairs; load average "
+              f"{load0[0]:.2f}: other processes share these cores)")
     return 0
 
 
