@@ -342,7 +342,7 @@ def _gray(img):
 
 
 def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: float, s: float, win: int,
-               left_polygon=None, erode_px: int = 1, prior=None):
+               left_polygon=None, erode_px: int = 1, prior=None, only=None, band: int = 0):
     """ZNCC plane sweep between the rectified left region ``box`` = (x0, y0, x1, y1) (full-res rectified pixels)
     and the right view, for disparities d_lo..d_hi, at scale ``s`` (both views resized alike) with a ``win``
     square window. Only these regions are resampled. Returns a dict of grids over the valid window centres:
@@ -353,7 +353,9 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     the hand's edge ignores the background behind it, which has another disparity); ``inside`` is then returned
     too. With ``prior`` = (a, b, c), a disparity plane d = a u + b v + c, the right region is first warped by it
     (an affine map, since a plane's disparity is affine in a rectified pair) and d_lo..d_hi is the search around
-    it: a tilted hand then needs a few disparities, not its whole depth range."""
+    it: a tilted hand then needs a few disparities, not its whole depth range. With ``left_polygon`` and
+    ``only=True``, ``band`` > 0: the correlation is evaluated on the polygon's outline band (``band`` pixels wide
+    at the working scale) only; elsewhere ``peak`` is -1 and ``inner`` False."""
     win = int(win) | 1
     half = win // 2
     x0, y0, x1, y1 = box
@@ -467,19 +469,43 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         Nw = np.maximum(Nw, 1.0)
         N = Nw[..., 0]
     varL = np.maximum(SLL - SL * SL / N, 0.0)
-    varR = np.maximum(SRR - SR * SR / Nw, 0.0)
-    z = (SLR - SL[..., None] * SR / Nw) / np.sqrt(varL[..., None] * varR + 1e-3)
-    best = np.argmax(z, axis=2)[..., None]
-    peak = np.take_along_axis(z, best, 2)[..., 0]
-    zm = np.take_along_axis(z, np.clip(best - 1, 0, nk - 1), 2)[..., 0]
-    zp = np.take_along_axis(z, np.clip(best + 1, 0, nk - 1), 2)[..., 0]
-    best = best[..., 0]
-    inner = (best > 0) & (best < nk - 1)
+    hv, wv = SL.shape
+    if only is not None and inside is not None:
+        # the correlation only where the caller will use it (e.g. the outline band): the per-disparity work
+        # below on those centres only
+        sel = (inside & only) if only is not True else inside.copy()
+        if only is True and band > 0:
+            kk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
+            sel = inside & (cv2.erode(inside.astype(np.uint8), kk, borderValue=0) == 0)
+        iy, ix = np.nonzero(sel)
+        Nws = Nw[iy, ix]                      # (n, 1)
+        SRs, SLs = SR[iy, ix], SL[iy, ix]     # (n, nk), (n,)
+        varRs = np.maximum(SRR[iy, ix] - SRs * SRs / Nws, 0.0)
+        zs = (SLR[iy, ix] - SLs[:, None] * SRs / Nws) / np.sqrt(varL[iy, ix][:, None] * varRs + 1e-3)
+        bs = np.argmax(zs, axis=1)
+        r_ = np.arange(len(bs))
+        best = np.zeros((hv, wv), np.intp)
+        peak = np.full((hv, wv), -1.0, np.float32)
+        zm = np.zeros((hv, wv), np.float32)
+        zp = np.zeros((hv, wv), np.float32)
+        best[iy, ix] = bs
+        peak[iy, ix] = zs[r_, bs]
+        zm[iy, ix] = zs[r_, np.clip(bs - 1, 0, nk - 1)]
+        zp[iy, ix] = zs[r_, np.clip(bs + 1, 0, nk - 1)]
+        inner = (best > 0) & (best < nk - 1) & sel
+    else:
+        varR = np.maximum(SRR - SR * SR / Nw, 0.0)
+        z = (SLR - SL[..., None] * SR / Nw) / np.sqrt(varL[..., None] * varR + 1e-3)
+        best = np.argmax(z, axis=2)[..., None]
+        peak = np.take_along_axis(z, best, 2)[..., 0]
+        zm = np.take_along_axis(z, np.clip(best - 1, 0, nk - 1), 2)[..., 0]
+        zp = np.take_along_axis(z, np.clip(best + 1, 0, nk - 1), 2)[..., 0]
+        best = best[..., 0]
+        inner = (best > 0) & (best < nk - 1)
     den = zm - 2 * peak + zp
     ok = inner & (den < -1e-9)
     delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
     m_sub = best + np.clip(delta, -0.5, 0.5)
-    hv, wv = best.shape
     cl = (c0 + half + np.arange(wv))[None, :].astype(np.float64)
     rows = (half + np.arange(hv))[:, None].astype(np.float64)
     xl = lx0 + (cl + 0.5) / sx_l - 0.5
@@ -532,8 +558,10 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
         lo, hi = -settings.dense_residual_px, settings.dense_residual_px
     else:
         lo, hi = d0 - settings.dense_search_px, d0 + settings.dense_search_px
+    band = max(1, int(settings.outline_band))
     g = zncc_sweep(rig, left_img, right_img, (x0, y0, x1, y1), lo, hi, s, settings.dense_window, left_polygon=cnt,
-                   erode_px=settings.outline_erode_px, prior=prior)
+                   erode_px=settings.outline_erode_px, prior=prior, only=True if disc is None else None,
+                   band=band)
     if g is None:
         return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     gx, gy = g["x"], g["y"]
