@@ -304,7 +304,7 @@ class DepthSegmenter:
 
         ``refresh=False`` (tracking, hands found last frame): the disparity map, near region and colour model of
         the last full pass are reused for up to ``interval - 1`` frames (the gate is widened by ``drift_px`` work
-        pixels per frame of age for the hands' motion); only the colour back-projection and the gate run on
+        pixels per reused frame for the hands' motion, on every pair alike); only the colour back-projection and the gate run on
         these pairs (~1/3 of the cost)."""
         import cv2
 
@@ -317,7 +317,7 @@ class DepthSegmenter:
                 and self._age < self.interval - 1):
             self._age += 1
             self.last_cached = True
-            return self._views(left, right, hl_, hr_, *self._cache, extra=self._age * self.drift_px)
+            return self._views(left, right, hl_, hr_, *self._cache, extra=self._extra())
         self._cache = None
         self._age = 0
         self.last_cached = False
@@ -369,7 +369,12 @@ class DepthSegmenter:
             cache.append((self._to_input(side, cv2.dilate(nm * 255, k3)),
                           cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
         self._cache = (ratio, cache)
-        return self._views(left, right, hl_, hr_, ratio, cache)
+        return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
+
+    def _extra(self) -> int:
+        """Gate widening (work pixels) for the hands' motion over the reused pairs: the same on every pair, fresh
+        or reused, so that a still hand's mask does not change with the depth refresh cycle (pose jitter)."""
+        return (self.interval - 1) * self.drift_px if self.interval > 1 else 0
 
     def _views(self, left, right, hl_, hr_, ratio, cache, extra: int = 0):
         import cv2
