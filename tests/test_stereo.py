@@ -175,3 +175,26 @@ def test_prior_plane_from_outlines_and_the_warped_sweep():
     n = sh.plane_normal
     assert min(angle_deg(n, truth["palm_normal"]), angle_deg(-n, truth["palm_normal"])) < 3.0
     assert np.linalg.norm(sh.palm_center - truth["palm_center_m"]) < 0.004
+
+
+def test_band_only_sweep_matches_the_full_sweep_on_the_band():
+    from blender_handar.stereo import zncc_sweep
+
+    cal = ideal_rig()
+    rig = StereoRig(cal)
+    T = pose_matrix([0.02, 0.0, 0.45], 15, -10, 0)
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template())
+    hl, _ = truth_hands(cal, truth)
+    cnt = np.asarray(hl.contour, np.float64)
+    x0, y0 = np.floor(cnt.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(cnt.max(axis=0)).astype(int) + 1
+    d0 = 600 * 0.06 / 0.45
+    args = (rig, left, right, (x0, y0, x1, y1), d0 - 14, d0 + 14, 0.34, 7)
+    full = zncc_sweep(*args, left_polygon=cnt)
+    band = zncc_sweep(*args, left_polygon=cnt, only=True, band=2)
+    inside = full["inside"].astype(np.uint8)
+    ring = (inside & (1 - cv2.erode(inside, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)), borderValue=0))) > 0
+    assert ring.sum() > 50
+    np.testing.assert_allclose(band["peak"][ring], full["peak"][ring], atol=1e-5)
+    np.testing.assert_allclose(band["d"][ring & full["inner"]], full["d"][ring & full["inner"]], atol=1e-6)
+    assert not band["inner"][~ring].any() and (band["peak"][~ring] == -1).all()
