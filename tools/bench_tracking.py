@@ -29,25 +29,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from blender_handar.pose import angle_deg, matrix_from_quat, quat_from_matrix, rotation_angle_deg  # noqa: E402
-
-
-def gt_anchor(row):
-    for h in row.get("hands", []):
-        if h.get("role") == "anchor":
-            return h
-    return None
-
-
-def fully_visible(h) -> bool:
-    if not h or not h.get("visible", True) or h.get("posture") != "open":
-        return False
-    if h.get("transition"):
-        return False
-    pv = h.get("palm_center_visible", {})
-    fv = h.get("fingertips_visible", {})
-    return bool(pv.get("left", True) and pv.get("right", True) and all(fv.get("left", [True])) and
-                all(fv.get("right", [True])))
+from blender_handar.evaluation import evaluate, gt_anchor  # noqa: E402  (shared with handar demo)
+from blender_handar.pose import matrix_from_quat, quat_from_matrix, rotation_angle_deg  # noqa: E402
 
 
 class GTMaskDetector:
@@ -107,51 +90,6 @@ def run_session(folder, independent: bool, settings=None, limit=None, gt_masks=F
         t_proc += time.perf_counter() - t0
         rows.append(res)
     return ses, gt[:n], rows, t_proc / max(n, 1)
-
-
-def _fingertip_errors(pred, truth):
-    if not pred or not truth:
-        return []
-    P, G = np.asarray(pred, float), np.asarray(truth, float)
-    d = np.linalg.norm(P[:, None] - G[None], axis=2)
-    return list(d.min(axis=1))
-
-
-def evaluate(gt, rows, use_filtered: bool):
-    ec, en, er, ef = [], [], [], []
-    eligible = with_pose = 0
-    false_pose = 0
-    for g_row, res in zip(gt, rows):
-        g = gt_anchor(g_row)
-        a = res.anchor
-        pose = None
-        if a is not None and a.state == "tracking":
-            pose = a.camera_from_palm if use_filtered else a.raw_camera_from_palm
-        if fully_visible(g):
-            eligible += 1
-            with_pose += pose is not None
-        if g is None or not g.get("visible", True):
-            false_pose += pose is not None
-            continue
-        if pose is None:
-            continue
-        T = np.asarray(pose, float)
-        Tg = np.asarray(g["camera_from_palm"], float)
-        ec.append(1000 * np.linalg.norm(T[:3, 3] - Tg[:3, 3]))
-        en.append(angle_deg(T[:3, 2], Tg[:3, 2]))
-        er.append(rotation_angle_deg(T, Tg))
-        if a.fingertips_m:
-            ef.extend(1000 * np.array(_fingertip_errors(a.fingertips_m, g["fingertips_m"])))
-    return {"frames": len(rows), "eligible": eligible, "pose_rate": with_pose / eligible if eligible else None,
-            "measured": len(ec), "false_pose": false_pose,
-            "center_mm": _stats(ec), "normal_deg": _stats(en), "rotation_deg": _stats(er), "fingertip_mm": _stats(ef)}
-
-
-def _stats(v):
-    if not v:
-        return None
-    a = np.asarray(v, float)
-    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "mean": float(a.mean()), "n": len(a)}
 
 
 def jitter(rows, use_filtered=True):
