@@ -32,31 +32,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
+from benchlib import POSTURE_OF_COUNT, REAL, SIL, SIL_COUNT, SIL_NAMES, confusion, table  # noqa: E402
 
 from blender_handar.perception import HandDetector, SkinModel  # noqa: E402
-from blender_handar.perception.features import analyse_mask  # noqa: E402
-from blender_handar.perception.posture import apply as apply_posture  # noqa: E402
 
-REAL = ROOT / "tests" / "data" / "real_hands"
-SIL = ROOT / "tests" / "data" / "silhouettes" / "silhouettes_train.npz"
-POSTURE_OF_COUNT = {0: "grab", 1: "point", 5: "open"}
-SIL_NAMES = ["fist", "thumb", "pistol", "three", "four", "five", "peace"]
-SIL_COUNT = [0, 1, 2, 3, 4, 5, 2]
-
-
-def table(headers, rows) -> str:
-    cols = [[str(h)] + [str(r[i]) for r in rows] for i, h in enumerate(headers)]
-    w = [max(len(x) for x in c) for c in cols]
-    line = lambda vals: "| " + " | ".join(str(v).ljust(w[i]) for i, v in enumerate(vals)) + " |"  # noqa: E731
-    return "\n".join([line(headers), "|" + "|".join("-" * (x + 2) for x in w) + "|"] + [line(r) for r in rows])
-
-
-def confusion(labels, preds, row_names, col_names, title) -> str:
-    m = np.zeros((len(row_names), len(col_names)), int)
-    for a, b in zip(labels, preds):
-        m[a, b] += 1
-    rows = [[row_names[i]] + list(m[i]) for i in range(len(row_names))]
-    return f"{title}\n" + table(["true \\ predicted"] + list(col_names), rows)
 
 
 def face_regions(img) -> list:
