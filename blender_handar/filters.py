@@ -5,7 +5,7 @@ One Euro: a first-order low-pass whose cutoff rises with speed, ``fc = min_cutof
 itself low-passed at ``d_cutoff``), so a still hand is heavily smoothed (no jitter) and a moving one lightly
 (little lag). ``min_cutoff`` (Hz) sets the jitter at rest, ``beta`` (s/m, or s/rad for rotation) the lag when
 moving. Defaults were chosen on the synthetic ``static`` and ``demo`` sessions (``tools/bench_tracking.py``,
-tables in docs/tracking.md).
+tables in the README (Stereo 3D hand tracking)).
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ class OneEuroQuaternion:
 
 @dataclasses.dataclass
 class PoseFilterParams:
-    # chosen on the synthetic sessions (tools/bench_tracking.py, docs/tracking.md): on `static` they leave
+    # chosen on the synthetic sessions (tools/bench_tracking.py, the README (Stereo 3D hand tracking)): on `static` they leave
     # ~0.2 mm / 0.2 deg RMS jitter (unfiltered ~0.9 mm / 1 deg), on `demo` they add ~50 ms of lag and keep the
     # rotation error within 1 deg of the unfiltered one; position opens up fast with speed (high beta), rotation
     # is held more firmly at rest (lower min_cutoff) because its per-frame noise is what shows on the palm

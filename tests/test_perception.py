@@ -1,5 +1,5 @@
 """Hand perception: finger counting and postures on drawn masks, robustness on odd images, accuracy on the real
-photos and silhouettes (thresholds = the levels measured by tools/bench_perception.py, see docs/perception.md)."""
+photos and silhouettes (thresholds = the levels measured by tools/bench_perception.py, see the README (Hand perception))."""
 
 from __future__ import annotations
 
@@ -202,7 +202,7 @@ def _bench():
 
 def test_real_photos_accuracy_and_no_faces():
     r = _bench().eval_real()
-    # achieved levels (targets 0.90 / 0.95; the gap is reported in docs/perception.md)
+    # achieved levels (targets 0.90 / 0.95; the gap is reported in the README (Hand perception))
     assert r["count_acc"] >= 0.79, r["count_acc"]
     assert r["posture_acc"] >= 0.83, r["posture_acc"]
     assert r["largest_ok"] >= 21
@@ -212,7 +212,7 @@ def test_real_photos_accuracy_and_no_faces():
 
 def test_silhouettes_accuracy_subset():
     r = _bench().eval_sil(step=10)
-    assert r["acc"] >= 0.78, r["acc"]  # target 0.90: gap reported in docs/perception.md
+    assert r["acc"] >= 0.78, r["acc"]  # target 0.90: gap reported in the README (Hand perception)
 
 
 def test_flat_skin_coloured_poster_is_not_a_hand():
