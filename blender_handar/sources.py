@@ -135,6 +135,15 @@ class FrameSource:
         """The next pair (offline: in order; live: the newest), or ``None`` at the end of the source."""
         raise NotImplementedError
 
+    def _next_index(self) -> int | None:
+        """For sources read in order (globs, sessions): the index of the next pair, or None at the end."""
+        if self._closed:
+            raise HandARError("frame source is closed")
+        if self._next >= self.frame_count:
+            self.ended = True
+            return None
+        return self._next
+
     def poll(self) -> StereoFrame | None:
         """Never blocks on a camera: the newest pair not yet returned, or ``None`` if there is none yet (check
         :attr:`ended` to tell "nothing new" from "finished"). For offline sources this is :meth:`read`."""
@@ -240,11 +249,8 @@ class ImagePairSource(FrameSource):
         return left, right
 
     def read(self) -> StereoFrame | None:
-        if self._closed:
-            raise HandARError("frame source is closed")
-        i = self._next
-        if i >= self.frame_count:
-            self.ended = True
+        i = self._next_index()
+        if i is None:
             return None
         if i == 0 and self._first is not None:
             (left, right), self._first = self._first, None
@@ -288,11 +294,8 @@ class SessionSource(FrameSource):
         return self._calibration
 
     def read(self) -> StereoFrame | None:
-        if self._closed:
-            raise HandARError("frame source is closed")
-        i = self._next
-        if i >= self.frame_count:
-            self.ended = True
+        i = self._next_index()
+        if i is None:
             return None
         left, right = self.session.read_pair(i)
         for side, img in (("left", left), ("right", right)):
