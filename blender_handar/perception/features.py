@@ -66,7 +66,8 @@ BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate 
 WRIST_FINGERS = 3    # without an arm entry, this many clear fingers tell the wrist direction (opposite them)
 PALM_FROM_WRIST = 1.4  # the palm centre lies this far above the wrist (narrowest slice below the palm)
 PALM_WRIST_NARROW = 0.85  # ... when that slice is narrower than this many palm widths (2 r)
-MAX_FINGER_ANGLE = 120.0  # no finger points further back towards the wrist than this (degrees from the axis)
+MAX_FINGER_ANGLE = 140.0  # no finger points further back towards the wrist than this (degrees from the axis; a
+#                          thumb spread sideways, seen from the palm centre, reaches ~135 deg)
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
