@@ -502,6 +502,9 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         fw = float(np.clip(np.mean(ws[:2]), 0.3 * r, FINGER_WIDTH_MAX * r)) if len(ws) >= 2 else FINGER_WIDTH * r
         for f_ in fingers:
             f_["n"] = int(np.clip(math.floor(f_["width"] / fw + WIDTH_ROUND), 1, 4))
+            if f_["n"] >= 3:
+                # three or more touching fingers: each takes less than a free finger's width (as in a block)
+                f_["n"] = int(np.clip(max(f_["n"], round(f_["width"] / (GROUP_WIDTH * r))), 1, 4))
             if f_["width"] > 1.3 * fw:
                 # a wide component: spread fingers joined near their roots split into separate runs further out;
                 # count the runs crossing bands at several heights (touching fingers stay one run: width rules)
