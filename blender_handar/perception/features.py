@@ -69,6 +69,7 @@ PALM_WRIST_NARROW = 0.85  # ... when that slice is narrower than this many palm 
 MAX_FINGER_ANGLE = 140.0  # no finger points further back towards the wrist than this (degrees from the axis; a
 #                          thumb spread sideways, seen from the palm centre, reaches ~135 deg)
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
+ENTRY_GAP = 0.25     # ... counting runs split by gaps narrower than this many r as one
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
 
@@ -179,6 +180,17 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
         _, ej = np.nonzero(d == -1)
         if len(sj) == 0:
             return
+        if len(sj) > 1:
+            # runs split by gaps narrower than ENTRY_GAP r are one (a ragged arm with holes; spread fingers cut by
+            # the border leave wider gaps)
+            keep = np.ones(len(sj), bool)
+            join = (si[1:] == si[:-1]) & (sj[1:] - ej[:-1] <= ENTRY_GAP * r)
+            if join.any():
+                sj = sj.copy()
+                for q in np.nonzero(join)[0][::-1]:
+                    sj[q + 1] = sj[q]
+                    keep[q] = False
+                si, sj, ej = si[keep], sj[keep], ej[keep]
         ln = ej - sj
         k = int(np.argmax(ln))
         if best is None or ln[k] * weight > best[2]:
