@@ -36,12 +36,15 @@ class StereoSettings:
     dense_min_zncc: float = 0.85
     dense_min_texture: float = 4.0  # grey-level standard deviation in a window below which a pixel is not used
     plane_ransac_px: float = 0.6    # inlier threshold of the RANSAC plane, in full-res disparity pixels
+    plane_irls: float = 5.0         # >0: Tukey-weighted refinement of an outline plane (the palm disc is flat:
+    #                                 RANSAC alone), scale this many RANSAC thresholds
     palm_sample_fraction: float = 0.8  # dense samples inside this fraction of the palm radius
     min_plane_points: int = 12
     plane_for_open_only: bool = True  # palm plane (pose) for open(-ish, >= 3 fingers) hands only; others (point,
     #                                   grab): fingertip depths only, a fraction of the work
     center_from_tip_r: float = 3.2  # open hand: palm centre this many palm radii from the far end (0: off)
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
+    center_across: bool = True      # open hand: palm centre across the hand = the middle of the palm's width
     plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
     outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
     palm_faces_camera: bool = True
@@ -601,8 +604,9 @@ def _rng():
     return g
 
 
-def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None):
+def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None, irls: float = 0.0):
     """RANSAC fit of d = a*u + b*v + c (a plane in space is exactly an affine disparity in a rectified pair).
+    ``irls`` > 0: a final Tukey-weighted refinement over all samples with the scale ``irls * threshold_px``.
     Returns ((a, b, c), inlier mask) or None."""
     p = np.asarray(samples, np.float64).reshape(-1, 3)
     n = len(p)
@@ -630,6 +634,21 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
         if new.sum() < 3:
             break
         inl = new
+    if irls > 0:
+        # smooth (Tukey biweight) refinement over all samples: the consensus set of a hand that is not quite flat
+        # flips between near-equal alternatives from one frame to the next (pose jitter); weights that fall off
+        # smoothly with the residual make the plane a continuous function of the samples
+        cw = irls * threshold_px
+        for _ in range(3):
+            r = np.abs(A @ coef - p[:, 2]) / cw
+            w = np.where(r < 1.0, (1.0 - r * r) ** 2, 0.0)
+            if np.count_nonzero(w) < 3:
+                break
+            sw = np.sqrt(w)
+            coef, *_ = np.linalg.lstsq(A * sw[:, None], p[:, 2] * sw, rcond=None)
+        new = np.abs(A @ coef - p[:, 2]) < threshold_px
+        if new.sum() >= 3:
+            inl = new
     a, b, c = coef
     return np.array([a, b, c - a * u0 - b * v0]), inl
 
@@ -670,6 +689,43 @@ def _hand_axis(rig: StereoRig, hand, pl, radius):
             c = t + f * (np.asarray(pl) - t)
             exclude.append((c[0], c[1], 0.6 * radius))
     return direction, exclude
+
+
+def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
+    """The palm centre moved across the hand (on the plane, perpendicular to +Y) to the middle of the palm's width:
+    the midpoint between the nearest outline crossings on either side, on a few lines across the palm around the
+    centre (median). The detector's 2D centre (a distance-transform maximum) jumps between near-equal maxima
+    across the palm as the silhouette changes by a few pixels; the palm's sides do not. Unchanged when the width
+    is implausible (a finger or the thumb merged into the slice)."""
+    rays = np.column_stack([(cnt[:, 0] - rig.cx) / rig.f, (cnt[:, 1] - rig.cy) / rig.fy, np.ones(len(cnt))])
+    den = rays @ normal
+    if np.any(np.abs(den) < 1e-9):
+        return center
+    P = rays * (float(normal @ center) / den)[:, None]  # the outline on the palm plane
+    across = np.cross(axis, normal)
+    across /= max(np.linalg.norm(across), 1e-12)
+    s = (P - center) @ axis
+    t = (P - center) @ across
+    s2, t2 = np.roll(s, -1), np.roll(t, -1)
+    mids = []
+    for sc in (-0.4 * r3, -0.2 * r3, 0.0, 0.2 * r3, 0.4 * r3):
+        cross = (s - sc) * (s2 - sc) < 0
+        if not np.any(cross):
+            continue
+        f = (sc - s[cross]) / (s2[cross] - s[cross])
+        tc = t[cross] + f * (t2[cross] - t[cross])
+        pos, neg = tc[tc > 0], tc[tc < 0]
+        if not len(pos) or not len(neg):
+            continue
+        a, b = float(pos.min()), float(neg.max())
+        if 1.4 * r3 <= a - b <= 3.2 * r3:
+            mids.append(0.5 * (a + b))
+    if len(mids) < 3:
+        return center
+    m = float(np.median(mids))
+    if abs(m) > 0.6 * r3:
+        return center
+    return center + m * across
 
 
 # --- the whole per-hand step ---------------------------------------------------------------------------------
@@ -723,7 +779,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             samples = dense_palm_disparity(rig, left_img, right_img, pl, scale_r, d0, settings)
         outline_share = 0.0
         if len(samples) >= settings.min_plane_points and open_hand:
-            fit = fit_disparity_plane(samples, settings.plane_ransac_px)
+            irls = settings.plane_irls if n_outline else 0.0
+            fit = fit_disparity_plane(samples, settings.plane_ransac_px, irls=irls)
             if fit is not None and fit[1].sum() >= settings.min_plane_points:
                 plane = plane_from_disparity(rig, fit[0])
                 inliers = int(fit[1].sum())
@@ -766,6 +823,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                     along = float((top - center) @ axis)
                     if 2.5 * r3 < along < (settings.center_from_tip_r + 1.0) * r3:  # a plausible far end only
                         center = center + (along - settings.center_from_tip_r * r3) * axis
+                if settings.center_across:
+                    center = _center_across(rig, cnt, center, normal, axis, r3)
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
     tips_r = rig.rectify_points("right", _pts(hr, "fingertips"))
     vall_l = rig.rectify_points("left", _pts(hl, "valleys"))

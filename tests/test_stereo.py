@@ -198,3 +198,45 @@ def test_band_only_sweep_matches_the_full_sweep_on_the_band():
     np.testing.assert_allclose(band["peak"][ring], full["peak"][ring], atol=1e-5)
     np.testing.assert_allclose(band["d"][ring & full["inner"]], full["d"][ring & full["inner"]], atol=1e-6)
     assert not band["inner"][~ring].any() and (band["peak"][~ring] == -1).all()
+
+
+def test_weighted_plane_refinement_is_continuous_and_ignores_gross_outliers():
+    # a hand that is not quite flat: a middle strip 1 px of disparity off the rest (near-equal consensus sets for a 0.6 px
+    # RANSAC); plus 20 % gross mismatches. The refined plane averages the parts and ignores the mismatches.
+    rng = np.random.default_rng(3)
+    uv = np.column_stack([rng.uniform(200, 400, 400), rng.uniform(150, 350, 400)])
+    d = 90 + 0.02 * uv[:, 0] - 0.01 * uv[:, 1] + np.where(np.abs(uv[:, 0] - 300) < 50, 1.0, 0.0)
+    bad = rng.random(400) < 0.2
+    d[bad] += rng.choice([-1, 1], bad.sum()) * rng.uniform(8, 15, bad.sum())
+    samples = np.column_stack([uv, d])
+    coef, _ = fit_disparity_plane(samples, 0.6, irls=5.0)
+    ls, *_ = np.linalg.lstsq(np.column_stack([uv[~bad], np.ones((~bad).sum())]), d[~bad], rcond=None)
+    at = np.array([300.0, 250.0, 1.0])
+    assert abs(at @ coef - at @ ls) < 0.1          # between the two parts, not on one of them
+    # removing a few samples moves the refined plane a little; RANSAC alone may jump to the other part
+    coef2, _ = fit_disparity_plane(samples[10:], 0.6, irls=5.0)
+    assert abs(at @ coef2 - at @ coef) < 0.05
+    raw, _ = fit_disparity_plane(samples, 0.6)
+    assert abs(at @ raw - at @ ls) > 0.2           # the plain consensus fit sits on one part
+
+
+def test_palm_centre_is_moved_to_the_middle_of_the_palm_width():
+    from blender_handar.stereo import _center_across
+
+    rig = StereoRig(StereoCalibration.rectified_identity(np.array([[600.0, 0, 320], [0, 600, 240], [0, 0, 1]]), 0.06,
+                                                         (640, 480)))
+    z = 0.4
+    # a palm 80 mm wide (x from -40 to 40 mm) running up the image, fingers beyond; a thumb sticking out sideways
+    pts_m = [(-0.04, 0.05), (-0.04, 0.005), (-0.07, 0.003), (-0.07, -0.008), (-0.04, -0.01), (-0.04, -0.08),
+             (0.04, -0.08), (0.04, 0.05)]
+    cnt = np.array([[600 * x / z + rig.cx, 600 * y / z + rig.cy] for x, y in pts_m])
+    normal = np.array([0.0, 0.0, -1.0])
+    axis = np.array([0.0, -1.0, 0.0])
+    r3 = 0.03
+    off = np.array([0.012, 0.0, z])                  # the detector's centre 12 mm off the palm's middle
+    c = _center_across(rig, cnt, off, normal, axis, r3)
+    assert abs(c[0]) < 1e-3 and abs(c[1]) < 1e-9 and abs(c[2] - z) < 1e-9
+    # an implausible width (a slice through merged fingers / a blob much wider than a palm): unchanged
+    wide = cnt.copy()
+    wide[:, 0] = (wide[:, 0] - rig.cx) * 3 + rig.cx
+    assert np.allclose(_center_across(rig, wide, off * [3, 1, 1], normal, axis, r3), off * [3, 1, 1])
