@@ -226,3 +226,20 @@ def test_flat_skin_coloured_poster_is_not_a_hand():
     hands = det.detect(img)
     assert len(hands) == 1 and hands[0].palm_center[0] > 330
     assert any("flat colour" in why for _, why in det.rejected_candidates())
+
+
+def test_thin_strand_between_two_blobs_is_cut_but_fingers_stay():
+    from blender_handar.perception.detector import cut_bridges
+    m = np.zeros((120, 200), np.uint8)
+    cv2.circle(m, (50, 70), 22, 1, -1)               # two palms ...
+    cv2.circle(m, (150, 70), 22, 1, -1)
+    cv2.line(m, (72, 70), (128, 70), 1, 2)           # ... joined by a 2-px stick
+    cv2.rectangle(m, (46, 10), (53, 48), 1, -1)      # a finger on the first palm (8 px wide: solid)
+    cv2.line(m, (150, 48), (150, 20), 1, 3)          # a thin finger on the second, touching only its palm
+    assert cv2.connectedComponents(m)[0] - 1 == 1
+    out = cut_bridges(m, 5, 50)
+    n, lab = cv2.connectedComponents(out)
+    assert n - 1 == 2
+    assert out[30, 150] == 1 and out[30, 50] == 1    # fingers kept
+    assert out[70, 100] == 0                         # the stick is gone
+    assert int(m.sum() - out.sum()) < 150            # only the stick

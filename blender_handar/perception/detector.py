@@ -19,6 +19,49 @@ from .skin import SkinModel, shifted_ycc, to_bgr8
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
+BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
+
+
+def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12, min_relative: float = 0.12) -> np.ndarray:
+    """Remove thin skin-coloured strands (a stick, a cable, a line in the picture) that join two solid pieces, so
+    that a hand is not merged with the other hand or with the room through them. Solid pieces = what survives an
+    opening by a ``width`` disc (restored to their outline); thin parts touching a single piece (fingers) stay,
+    thin parts touching two or more pieces of at least ``min_piece`` pixels and ``min_relative`` of the largest piece
+    are removed (a fingertip beyond a thin, badly lit finger joint is a small piece: that finger stays)."""
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
+    solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
+    thin = m01 & (1 - solid)
+    if not thin.any():
+        return m01
+    n_p, plab, pst, _ = cv2.connectedComponentsWithStats(solid, connectivity=8)
+    if n_p <= 2:
+        return m01
+    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
+    big = np.zeros(n_p, bool)
+    areas = pst[1:, cv2.CC_STAT_AREA]
+    big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
+    pl = np.where(big[plab], plab, 0).astype(np.int32)
+    pairs = []
+    H, W = m01.shape
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == 0 and dx == 0:
+                continue
+            t = tlab[max(0, dy):H + min(0, dy), max(0, dx):W + min(0, dx)]
+            q = pl[max(0, -dy):H + min(0, -dy), max(0, -dx):W + min(0, -dx)]
+            sel = (t > 0) & (q > 0)
+            if sel.any():
+                pairs.append(np.stack([t[sel], q[sel]], 1))
+    if not pairs:
+        return m01
+    pr = np.unique(np.concatenate(pairs), axis=0)
+    touched = np.bincount(pr[:, 0], minlength=n_t)
+    bridge = touched >= 2
+    if not bridge.any():
+        return m01
+    out = m01.copy()
+    out[bridge[tlab]] = 0
+    return out
 
 
 class HandDetector:
@@ -44,6 +87,7 @@ class HandDetector:
         self.two_pass = False  # single images: re-segment with the first palm's colour (measured worse: off)
         self._palm_learnt = False
         self.min_relative_area = 0.12
+        self.bridge_width = BRIDGE_WIDTH  # 0: do not cut thin strands between solid skin pieces
         self._frame = 0
         self._gray = None
         self._faces_small: list = []
@@ -290,6 +334,8 @@ class HandDetector:
         p, small, s, faces = self.probability(bgr)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
         m = self._mask_from_prob(p)
+        if self.bridge_width:
+            m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
         for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
             cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
         t1 = time.perf_counter()
