@@ -19,6 +19,7 @@ from .skin import SkinModel, shifted_ycc, to_bgr8
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
+FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this, for hand-SHAPED blobs only
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
 
 
@@ -87,6 +88,7 @@ class HandDetector:
         self.two_pass = False  # single images: re-segment with the first palm's colour (measured worse: off)
         self._palm_learnt = False
         self.min_relative_area = 0.12
+        self.fallback_ratio = FALLBACK_RATIO  # 0: no second look at a lower threshold when nothing is found
         self.bridge_width = BRIDGE_WIDTH  # 0: do not cut thin strands between solid skin pieces
         self._frame = 0
         self._gray = None
@@ -150,10 +152,11 @@ class HandDetector:
         self._ycc = ycc
         return p, small, s, faces
 
-    def _mask_from_prob(self, p: np.ndarray) -> np.ndarray:
+    def _mask_from_prob(self, p: np.ndarray, threshold: int | None = None) -> np.ndarray:
+        threshold = self.threshold if threshold is None else int(threshold)
         p = cv2.GaussianBlur(p, (3, 3), 0)
         # hysteresis: pixels above the low threshold are kept when connected to a pixel above the high one
-        low = (p >= int(self.threshold * self.low_ratio)).astype(np.uint8)
+        low = (p >= int(threshold * self.low_ratio)).astype(np.uint8)
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
         low = cv2.morphologyEx(low, cv2.MORPH_OPEN, k)
         low = cv2.morphologyEx(low, cv2.MORPH_CLOSE, k)
@@ -161,9 +164,17 @@ class HandDetector:
         if n <= 1:
             return low
         strong = np.zeros(n, bool)
-        strong[np.unique(lab[p >= self.threshold])] = True
+        strong[np.unique(lab[p >= threshold])] = True
         strong[0] = False
         return strong[lab].astype(np.uint8)
+
+    def _candidate_mask(self, p: np.ndarray, faces: list, threshold: int | None = None) -> np.ndarray:
+        m = self._mask_from_prob(p, threshold)
+        if self.bridge_width:
+            m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
+        for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
+            cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
+        return m
 
     def segment(self, image) -> np.ndarray:
         """uint8 0/255 skin / hand-candidate mask at the image's full resolution."""
@@ -333,13 +344,28 @@ class HandDetector:
             return []
         p, small, s, faces = self.probability(bgr)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
-        m = self._mask_from_prob(p)
-        if self.bridge_width:
-            m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
-        for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
-            cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
+        m = self._candidate_mask(p, faces)
         t1 = time.perf_counter()
         hands = self._hands_from_small_mask(m, s, faces, (w, h))
+        if self.fallback_ratio and (not hands or (len(hands) == 1 and hands[0].extended_fingers == 0
+                                                   and hands[0].confidence < 0.5)):
+            # nothing (or only an unsure fingerless blob) at the normal threshold: colour alone rates the hand lower
+            # (a dull or greyish hand, a picture whose grey point is pulled by a coloured wall); look again at a
+            # lower threshold but accept only a blob whose SHAPE says hand (fingers, a confident posture, a clean
+            # score), and when it replaces the first look's blob it must contain it
+            cand = self.last_candidates
+            m2 = self._candidate_mask(p, faces, int(self.threshold * self.fallback_ratio))
+            more = [hd for hd in self._hands_from_small_mask(m2, s, faces, (w, h))
+                    if hd.extended_fingers >= 1 and hd.confidence >= 0.5 and hd.score >= 0.6][:1]
+            if more and hands:
+                cx, cy = hands[0].palm_center
+                if cv2.pointPolygonTest(more[0].contour.reshape(-1, 1, 2).astype(np.float32),
+                                        (float(cx), float(cy)), False) < 0:
+                    more = []
+            if more:
+                hands = more
+            else:
+                self.last_candidates = cand
         if self.adapt and self.two_pass and not self._palm_learnt and hands and hands[0].confidence >= 0.5:
             # no palm seen yet (a single image, or the first frame): re-learn the skin colour from the best hand's
             # palm disc and segment again (HandyAR's re-learning, within one picture)
