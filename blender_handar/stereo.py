@@ -604,6 +604,18 @@ def _rng():
     return g
 
 
+def _lsq3(A, b, w=None):
+    """(Weighted) least squares for 3 unknowns by the normal equations (A is centred: well conditioned); ~3x
+    cheaper than np.linalg.lstsq on a few hundred rows."""
+    Aw = A if w is None else A * w[:, None]
+    M = Aw.T @ A
+    try:
+        return np.linalg.solve(M, Aw.T @ b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(A if w is None else A * np.sqrt(w)[:, None],
+                               b if w is None else b * np.sqrt(w), rcond=None)[0]
+
+
 def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None, irls: float = 0.0):
     """RANSAC fit of d = a*u + b*v + c (a plane in space is exactly an affine disparity in a rectified pair).
     ``irls`` > 0: a final Tukey-weighted refinement over all samples with the scale ``irls * threshold_px``.
@@ -629,7 +641,7 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
     if inl.sum() < 3:
         return None
     for _ in range(2):
-        coef, *_ = np.linalg.lstsq(A[inl], p[inl, 2], rcond=None)
+        coef = _lsq3(A[inl], p[inl, 2])
         new = np.abs(A @ coef - p[:, 2]) < threshold_px
         if new.sum() < 3:
             break
@@ -644,8 +656,7 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
             w = np.where(r < 1.0, (1.0 - r * r) ** 2, 0.0)
             if np.count_nonzero(w) < 3:
                 break
-            sw = np.sqrt(w)
-            coef, *_ = np.linalg.lstsq(A * sw[:, None], p[:, 2] * sw, rcond=None)
+            coef = _lsq3(A, p[:, 2], w)
         new = np.abs(A @ coef - p[:, 2]) < threshold_px
         if new.sum() >= 3:
             inl = new
@@ -707,19 +718,15 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
     s = (P - center) @ axis
     t = (P - center) @ across
     s2, t2 = np.roll(s, -1), np.roll(t, -1)
-    mids = []
-    for sc in (-0.4 * r3, -0.2 * r3, 0.0, 0.2 * r3, 0.4 * r3):
-        cross = (s - sc) * (s2 - sc) < 0
-        if not np.any(cross):
-            continue
-        f = (sc - s[cross]) / (s2[cross] - s[cross])
-        tc = t[cross] + f * (t2[cross] - t[cross])
-        pos, neg = tc[tc > 0], tc[tc < 0]
-        if not len(pos) or not len(neg):
-            continue
-        a, b = float(pos.min()), float(neg.max())
-        if 1.4 * r3 <= a - b <= 3.2 * r3:
-            mids.append(0.5 * (a + b))
+    sc = np.array([-0.4, -0.2, 0.0, 0.2, 0.4])[:, None] * r3       # (5, 1) lines across the palm
+    cross = (s - sc) * (s2 - sc) < 0                                 # (5, n) outline edges crossing them
+    ds = np.where(cross, s2 - s, 1.0)
+    tc = np.where(cross, t + (sc - s) / ds * (t2 - t), np.nan)
+    a = np.nanmin(np.where(tc > 0, tc, np.inf), axis=1)             # the nearest crossing on either side
+    b = np.nanmax(np.where(tc < 0, tc, -np.inf), axis=1)
+    width = a - b
+    ok = np.isfinite(width) & (width >= 1.4 * r3) & (width <= 3.2 * r3)
+    mids = 0.5 * (a[ok] + b[ok])
     if len(mids) < 3:
         return center
     m = float(np.median(mids))
@@ -748,6 +755,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     samples = np.zeros((0, 3))
     plane = None
     inliers = 0
+    cnt = None  # the rectified left contour, once
     if dense and left_img is not None and right_img is not None:
         n_outline = 0
         cnt = rig.rectify_points("left", _pts(hl, "contour"))
@@ -814,7 +822,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             # the distance-transform centre of a silhouette slides along the hand with the wrist and the finger
             # webs; an open hand's far end (the middle fingertip) is a fixed anatomical distance from the palm
             # centre, in palm radii: put the centre there along the axis (metric, on the plane), keep it across
-            cnt = rig.rectify_points("left", _pts(hl, "contour"))
+            if cnt is None:
+                cnt = rig.rectify_points("left", _pts(hl, "contour"))
             if len(cnt) >= 8:
                 top2 = cnt[int(np.argmax((cnt - np.asarray(pl)) @ direction))]
                 top = ray_plane(rig.ray(top2), center, normal)
