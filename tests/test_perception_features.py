@@ -213,10 +213,26 @@ def test_offset_and_image_size_map_back():
     assert abs(b.palm_center[1] - a.palm_center[1] - 250) < 1.0
 
 
+def test_ragged_arm_beats_knuckles_on_the_top_border():
+    """A fist whose knuckles are cut by the top border, the forearm leaving through the bottom with small holes
+    (a ragged mask edge): the arm enters at the bottom (the holes do not split it into finger-like runs)."""
+    from blender_handar.perception.features import _arm_entry
+    m = np.zeros((60, 60), np.uint8)
+    m[0:25, 15:45] = 1          # knuckles against the top border, 30 px wide
+    m[20:60, 20:40] = 1         # forearm, 20 px wide, to the bottom border
+    for x in (24, 30, 36):
+        m[54:, x:x + 2] = 0     # 2 px holes where it leaves the picture
+    run, pt = _arm_entry(m, 12.0, 0, 0, 60, 60)
+    assert pt[1] == 59 and run == 20
+    m[54:, 20:40] = 0
+    m[54:, 20:22] = m[54:, 38:40] = 1   # two thin pieces far apart are not an arm: the top wins
+    assert _arm_entry(m, 12.0, 0, 0, 60, 60)[1][1] == 0
+
+
 def test_silhouettes_subset_accuracy():
     """Every 10th real silhouette (973 masks) through HandDetector.hands_from_mask, as tools/bench_features.py
-    does. Achieved 89.8 % (all 9,724: 89.3 %; target 90 % not reached, see tools/bench_features.py)."""
+    does. Achieved 92.2 % (all 9,724: 91.0 %, target 90 %; see tools/bench_features.py)."""
     sys.path.insert(0, str(ROOT / "tools"))
     import bench_features
     r = bench_features.eval_sil(step=10, montage=None)
-    assert r["acc"] >= 0.89, r["acc"]
+    assert r["acc"] >= 0.915, r["acc"]

@@ -187,7 +187,7 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
             join = (si[1:] == si[:-1]) & (sj[1:] - ej[:-1] <= ENTRY_GAP * r)
             if join.any():
                 sj = sj.copy()
-                for q in np.nonzero(join)[0][::-1]:
+                for q in np.nonzero(join)[0]:   # forwards: chains of runs join into one
                     sj[q + 1] = sj[q]
                     keep[q] = False
                 si, sj, ej = si[keep], sj[keep], ej[keep]
