@@ -706,8 +706,9 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
     """The palm centre moved across the hand (on the plane, perpendicular to +Y) to the middle of the palm's width:
     the midpoint between the nearest outline crossings on either side, on a few lines across the palm around the
     centre (median). The detector's 2D centre (a distance-transform maximum) jumps between near-equal maxima
-    across the palm as the silhouette changes by a few pixels; the palm's sides do not. Unchanged when the width
-    is implausible (a finger or the thumb merged into the slice)."""
+    across the palm as the silhouette changes by a few pixels; the palm's sides do not. A slice counts only when
+    its width is 1.6-2.4 palm radii (the synthetic hands' palms: 1.83-1.96 r; wider = the thumb or a background
+    leak merged into it); unchanged when fewer than 3 of the 5 slices count."""
     rays = np.column_stack([(cnt[:, 0] - rig.cx) / rig.f, (cnt[:, 1] - rig.cy) / rig.fy, np.ones(len(cnt))])
     den = rays @ normal
     if np.any(np.abs(den) < 1e-9):
@@ -725,7 +726,7 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
     a = np.nanmin(np.where(tc > 0, tc, np.inf), axis=1)             # the nearest crossing on either side
     b = np.nanmax(np.where(tc < 0, tc, -np.inf), axis=1)
     width = a - b
-    ok = np.isfinite(width) & (width >= 1.4 * r3) & (width <= 3.2 * r3)
+    ok = np.isfinite(width) & (width >= 1.6 * r3) & (width <= 2.4 * r3)
     mids = 0.5 * (a[ok] + b[ok])
     if len(mids) < 3:
         return center

@@ -232,7 +232,7 @@ def test_palm_centre_is_moved_to_the_middle_of_the_palm_width():
     cnt = np.array([[600 * x / z + rig.cx, 600 * y / z + rig.cy] for x, y in pts_m])
     normal = np.array([0.0, 0.0, -1.0])
     axis = np.array([0.0, -1.0, 0.0])
-    r3 = 0.03
+    r3 = 0.04                                        # palm radius: the palm is 2 radii wide
     off = np.array([0.012, 0.0, z])                  # the detector's centre 12 mm off the palm's middle
     c = _center_across(rig, cnt, off, normal, axis, r3)
     assert abs(c[0]) < 1e-3 and abs(c[1]) < 1e-9 and abs(c[2] - z) < 1e-9
@@ -240,3 +240,6 @@ def test_palm_centre_is_moved_to_the_middle_of_the_palm_width():
     wide = cnt.copy()
     wide[:, 0] = (wide[:, 0] - rig.cx) * 3 + rig.cx
     assert np.allclose(_center_across(rig, wide, off * [3, 1, 1], normal, axis, r3), off * [3, 1, 1])
+    leak = cnt.copy()  # a palm 2.5 radii wide (a background leak along one side): unchanged too
+    leak[cnt[:, 0] > rig.cx, 0] += 600 * 0.0205 / z
+    assert np.allclose(_center_across(rig, leak, off, normal, axis, r3), off)
