@@ -243,3 +243,21 @@ def test_thin_strand_between_two_blobs_is_cut_but_fingers_stay():
     assert out[30, 150] == 1 and out[30, 50] == 1    # fingers kept
     assert out[70, 100] == 0                         # the stick is gone
     assert int(m.sum() - out.sum()) < 150            # only the stick
+
+
+def test_pointing_finger_touching_the_other_palm_is_cut():
+    m = np.zeros((192, 256), np.uint8)
+    cv2.circle(m, (70, 100), 24, 1, -1)                   # open palm + forearm
+    cv2.rectangle(m, (55, 100), (85, 191), 1, -1)
+    for dx in (-18, -6, 6, 18):
+        cv2.rectangle(m, (70 + dx - 3, 40), (70 + dx + 3, 90), 1, -1)
+    cv2.circle(m, (190, 100), 20, 1, -1)                  # pointer fist + forearm, index finger on the palm
+    cv2.rectangle(m, (180, 100), (200, 191), 1, -1)
+    cv2.rectangle(m, (80, 96), (175, 104), 1, -1)
+    assert cv2.connectedComponents(m)[0] - 1 == 1
+    det = HandDetector()
+    out = det._cut_finger_bridges(m)
+    assert cv2.connectedComponents(out)[0] - 1 == 2
+    assert out[60, 64] == 1 and out[60, 88] == 1           # the open hand keeps its fingers
+    det.finger_bridge = 0
+    assert det._cut_finger_bridges(m) is m

@@ -20,6 +20,7 @@ from .skin import SkinModel, shifted_ycc, to_bgr8
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
 FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this, for hand-SHAPED blobs only
+FINGER_BRIDGE = 0.8   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
 
 
@@ -89,6 +90,7 @@ class HandDetector:
         self._palm_learnt = False
         self.min_relative_area = 0.12
         self.fallback_ratio = FALLBACK_RATIO  # 0: no second look at a lower threshold when nothing is found
+        self.finger_bridge = FINGER_BRIDGE  # 0: keep touching hands as one blob
         self.bridge_width = BRIDGE_WIDTH  # 0: do not cut thin strands between solid skin pieces
         self._frame = 0
         self._gray = None
@@ -172,9 +174,39 @@ class HandDetector:
         m = self._mask_from_prob(p, threshold)
         if self.bridge_width:
             m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
+        if self.finger_bridge:
+            m = self._cut_finger_bridges(m)
         for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
             cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
         return m
+
+    def _cut_finger_bridges(self, m01: np.ndarray) -> np.ndarray:
+        """Touching hands (a pointing finger on the other palm): in each large blob, a part thinner than
+        ``finger_bridge`` x the blob's widest inscribed radius (a finger, not a palm or a forearm) that joins two
+        solid, hand-sized pieces is cut, so that each hand is analysed on its own. A finger touching only its own
+        palm (every finger of one hand) stays."""
+        n, lab, st, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+        if n <= 1:
+            return m01
+        min_area = max(12, self.min_area_frac * m01.size)
+        out = None
+        for j in (np.argsort(-st[1:, cv2.CC_STAT_AREA]) + 1)[: self.max_candidates]:
+            x, y, w, h, a = st[j]
+            if a < 4 * min_area:
+                break
+            crop = (lab[y:y + h, x:x + w] == j).astype(np.uint8)
+            r = float(cv2.distanceTransform(np.pad(crop, 1), cv2.DIST_L2, 3).max())
+            k = int(round(self.finger_bridge * r)) | 1
+            if k <= self.bridge_width:
+                continue
+            cut = cut_bridges(crop, k, int(2 * min_area), 0.2)
+            if cut is crop:
+                continue
+            if out is None:
+                out = m01.copy()
+            sub = out[y:y + h, x:x + w]
+            sub[(crop > 0) & (cut == 0)] = 0
+        return m01 if out is None else out
 
     def segment(self, image) -> np.ndarray:
         """uint8 0/255 skin / hand-candidate mask at the image's full resolution."""
