@@ -229,10 +229,25 @@ def test_ragged_arm_beats_knuckles_on_the_top_border():
     assert _arm_entry(m, 12.0, 0, 0, 60, 60)[1][1] == 0
 
 
+def test_finger_along_the_border_is_not_the_arm():
+    """A thumb lying along the right border gives a long run there; the arm is where the hand also covers the run's
+    span further in (here: the forearm leaving through the bottom)."""
+    from blender_handar.perception.features import _arm_entry
+    m = np.zeros((60, 60), np.uint8)
+    m[20:46, 8:38] = 1          # palm
+    m[5:40, 54:60] = 1          # thumb along the right border (35 px run)
+    m[30:40, 37:55] = 1         # ... joined to the palm
+    m[45:60, 15:31] = 1         # forearm, 16 px, to the bottom border
+    run, pt = _arm_entry(m, 12.0, 0, 0, 60, 60)
+    assert pt[1] == 59 and run == 16
+    m[5:40, 30:54] = 1          # a wide part behind that run: an arm entering from the side after all
+    assert _arm_entry(m, 12.0, 0, 0, 60, 60)[1][0] >= 54
+
+
 def test_silhouettes_subset_accuracy():
     """Every 10th real silhouette (973 masks) through HandDetector.hands_from_mask, as tools/bench_features.py
-    does. Achieved 92.2 % (all 9,724: 91.0 %, target 90 %; see tools/bench_features.py)."""
+    does. Achieved 92.5 % (all 9,724: 91.5 %, target 90 %; see tools/bench_features.py)."""
     sys.path.insert(0, str(ROOT / "tools"))
     import bench_features
     r = bench_features.eval_sil(step=10, montage=None)
-    assert r["acc"] >= 0.915, r["acc"]
+    assert r["acc"] >= 0.92, r["acc"]

@@ -69,6 +69,7 @@ PALM_WRIST_NARROW = 0.85  # ... when that slice is narrower than this many palm 
 MAX_FINGER_ANGLE = 140.0  # no finger points further back towards the wrist than this (degrees from the axis; a
 #                          thumb spread sideways, seen from the palm centre, reaches ~135 deg)
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
+ENTRY_DEPTH = 0.8    # ... and the hand covers most of that run's span this many r further in
 ENTRY_GAP = 0.25     # ... counting runs split by gaps narrower than this many r as one
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.45}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
@@ -165,7 +166,7 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
     band = max(2, int(round(ENTRY_BAND * r)))
     best = None
 
-    def scan(idx: list, horizontal: bool, weight: float) -> None:
+    def scan(idx: list, horizontal: bool, weight: float, inward: int = 0) -> None:
         # all runs of the given rows (horizontal) or columns at once. Arms come into view from below far more
         # often than from the sides or the top (a user facing the camera, a head-mounted camera): a side prior
         # weighs the run lengths so that knuckles touching the top border do not pass for the wrist.
@@ -192,6 +193,16 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
                     keep[q] = False
                 si, sj, ej = si[keep], sj[keep], ej[keep]
         ln = ej - sj
+        if inward:
+            # an arm crosses the border: the hand still covers most of the run's span ENTRY_DEPTH r further in;
+            # a finger lying along the border (a thumb beside it) does not
+            ln = ln.copy()
+            for q in np.nonzero(ln >= 0.7 * r)[0]:
+                dl = idx[si[q]] + inward * int(round(ENTRY_DEPTH * r))
+                if 0 <= dl < (H if horizontal else W):
+                    deep = m[dl, sj[q]:ej[q]] if horizontal else m[sj[q]:ej[q], dl]
+                    if float(deep.mean()) < 0.5:
+                        ln[q] = 0
         k = int(np.argmax(ln))
         if best is None or ln[k] * weight > best[2]:
             mid = 0.5 * (sj[k] + ej[k] - 1)
@@ -201,13 +212,13 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
 
     offs = sorted({0, band // 3, (2 * band) // 3, band})
     if oy <= band:
-        scan([d - oy for d in offs if 0 <= d - oy < H], True, SIDE_PRIOR["top"])
+        scan([d - oy for d in offs if 0 <= d - oy < H], True, SIDE_PRIOR["top"], 1)
     if oy + H >= ih - band:
-        scan([ih - 1 - d - oy for d in offs if 0 <= ih - 1 - d - oy < H], True, SIDE_PRIOR["bottom"])
+        scan([ih - 1 - d - oy for d in offs if 0 <= ih - 1 - d - oy < H], True, SIDE_PRIOR["bottom"], -1)
     if ox <= band:
-        scan([d - ox for d in offs if 0 <= d - ox < W], False, SIDE_PRIOR["side"])
+        scan([d - ox for d in offs if 0 <= d - ox < W], False, SIDE_PRIOR["side"], 1)
     if ox + W >= iw - band:
-        scan([iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W], False, SIDE_PRIOR["side"])
+        scan([iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W], False, SIDE_PRIOR["side"], -1)
     if best is None or best[0] < 0.7 * r:
         return None
     return best[:2]
