@@ -10,7 +10,9 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    from that entry is the palm.
 2. Body = the hand opened with a disc of radius ``OPEN_R`` r: single fingers (about 0.5 r wide) vanish, the palm,
    the forearm and blocks of fingers held together stay. Wrist direction w: towards the arm's entry on the image
-   border (``SIDE_PRIOR`` weighs borders: arms come from below more often), else opposite the mean direction of
+   border (the widest run along a border, runs split by holes narrower than ``ENTRY_GAP`` r joined, at least
+   0.7 r wide and covered by the hand ``ENTRY_DEPTH`` r further in, so that a finger lying along
+   the border is not the arm; ``SIDE_PRIOR`` weighs borders: arms come from below more often), else opposite the mean direction of
    ``WRIST_FINGERS`` or more clear fingers (fingers point away from the wrist), else towards the largest part of the body
    outside the disc of ``RING`` r (the forearm), else down.
    Everything further than ``WRIST_CUT`` r along w is forearm.
@@ -20,7 +22,8 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    at least ``TIP_MIN`` r from c and it does not point back towards the wrist (``MAX_FINGER_ANGLE``). Its width is
    the length of the level curves of the distance to the body at 25-45 % of its length; it counts
    floor(width / fw + ``WIDTH_ROUND``) fingers, fw = the mean width of the hand's two narrowest fingers (within
-   0.3-``FINGER_WIDTH_MAX`` r), else ``FINGER_WIDTH`` r; a wide component counts at least as many fingers as it
+   0.3-``FINGER_WIDTH_MAX`` r), else ``FINGER_WIDTH`` r (three or more: at least
+   round(width / ``GROUP_WIDTH`` r), touching fingers are narrower); a wide component counts at least as many fingers as it
    has separate pieces in bands at 35/55/75 % of its length (a V of spread fingers joined at the roots).
    (b) A block of touching fingers: when the body reaches more than ``BLOCK_START`` + ``BLOCK_LEN`` r from c along
    the finger direction (and at least ``BLOCK_VS_TIPS`` of the farthest separate fingertip's distance), the part
@@ -37,7 +40,7 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
 
 Known limits: fingers hidden behind the other hand (pieces further than 0.35 r from the hand are dropped); a
 thumb held against the side of the palm is not counted; tightly cropped masks whose knuckles touch the top border
-can take that border for the arm's entry.
+can still take that border for the arm's entry when the real arm is cut off narrower.
 """
 
 from __future__ import annotations
