@@ -20,7 +20,7 @@ from .skin import SkinModel, shifted_ycc, to_bgr8
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
 FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this, for hand-SHAPED blobs only
-FINGER_BRIDGE = 0.8   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
+FINGER_BRIDGE = 1.0   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
 
 
