@@ -42,23 +42,22 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     big = np.zeros(n_p, bool)
     areas = pst[1:, cv2.CC_STAT_AREA]
     big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
-    pl = np.where(big[plab], plab, 0).astype(np.int32)
-    pairs = []
-    H, W = m01.shape
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy == 0 and dx == 0:
-                continue
-            t = tlab[max(0, dy):H + min(0, dy), max(0, dx):W + min(0, dx)]
-            q = pl[max(0, -dy):H + min(0, -dy), max(0, -dx):W + min(0, -dx)]
-            sel = (t > 0) & (q > 0)
-            if sel.any():
-                pairs.append(np.stack([t[sel], q[sel]], 1))
-    if not pairs:
+    if int(big.sum()) < 2:
         return m01
-    pr = np.unique(np.concatenate(pairs), axis=0)
-    touched = np.bincount(pr[:, 0], minlength=n_t)
-    bridge = touched >= 2
+    # which solid pieces each thin part touches: the largest and the smallest piece label in its 3x3 neighbourhood
+    pl = np.where(big[plab], plab, 0).astype(np.float32)
+    k3 = np.ones((3, 3), np.uint8)
+    hi = cv2.dilate(pl, k3)
+    lo = cv2.erode(np.where(pl > 0, pl, np.float32(1e9)), k3)
+    sel = (tlab > 0) & (hi > 0)
+    if not sel.any():
+        return m01
+    t = tlab[sel]
+    tmax = np.zeros(n_t, np.float32)
+    tmin = np.full(n_t, np.float32(1e9))
+    np.maximum.at(tmax, t, hi[sel])
+    np.minimum.at(tmin, t, lo[sel])
+    bridge = (tmax > 0) & (tmin < tmax)
     if not bridge.any():
         return m01
     out = m01.copy()
