@@ -30,8 +30,17 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     opening by a ``width`` disc (restored to their outline); thin parts touching a single piece (fingers) stay,
     thin parts touching two or more pieces of at least ``min_piece`` pixels and ``min_relative`` of the largest piece
     are removed (a fingertip beyond a thin, badly lit finger joint is a small piece: that finger stays)."""
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
-    solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
+    if width <= 7:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
+        solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
+    else:  # a wide disc: opening by distance transforms (cost independent of the width)
+        r = 0.5 * width
+        dt = cv2.distanceTransform(np.pad(m01, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
+        core = (dt > r).astype(np.uint8)
+        if not core.any():
+            return m01
+        near = cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= 2 * r  # opening + the dilation back: 2 r
+        solid = m01 & near.astype(np.uint8)
     thin = m01 & (1 - solid)
     if not thin.any():
         return m01
