@@ -279,12 +279,7 @@ def _forearm(mb: MeshBuilder, shape: HandShape, sleeve: bool, mat_skin: int = 0,
     ys = np.array([-0.020, -0.045, -0.065, -0.095, -0.14, -0.19, -0.02 - length]) * s - shape.origin_y * s
     rx = np.array([0.029, 0.029, 0.0285, 0.030, 0.0325, 0.034, 0.034]) * s
     rz = np.array([0.0130, 0.0140, 0.0160, 0.0190, 0.022, 0.024, 0.024]) * s
-    starts = []
-    for y, ax, az in zip(ys, rx, rz):
-        ring = np.stack([ax * np.cos(th), np.full_like(th, y), zc + az * np.sin(th)], axis=1)
-        starts.append(mb.add_verts(ring))
-    for a, b in zip(starts, starts[1:]):
-        mb.ring_strip(b, a, ARM_RING, mat_skin)
+    starts = _elliptic_tube(mb, th, ys, rx, rz, zc, mat_skin)
     top = mb.add_verts([0.0, ys[0], zc])
     end = mb.add_verts([0.0, ys[-1], zc])
     mb.fan(starts[0], top, ARM_RING, mat_skin)
@@ -296,12 +291,19 @@ def _forearm(mb: MeshBuilder, shape: HandShape, sleeve: bool, mat_skin: int = 0,
         srz = np.interp(sy, ys[::-1], rz[::-1]) + grow
         srx[0] -= grow * 0.6
         srz[0] -= grow * 0.6
-        st = []
-        for y, ax, az in zip(sy, srx, srz):
-            ring = np.stack([ax * np.cos(th), np.full_like(th, y), zc + az * np.sin(th)], axis=1)
-            st.append(mb.add_verts(ring))
-        for a, b in zip(st, st[1:]):
-            mb.ring_strip(b, a, ARM_RING, mat_sleeve)
+        _elliptic_tube(mb, th, sy, srx, srz, zc, mat_sleeve)
+
+
+def _elliptic_tube(mb: MeshBuilder, th, ys, rx, rz, zc: float, mat: int) -> list:
+    """Rings of elliptic cross-section (semi-axes ``rx``, ``rz``) at the heights ``ys`` along the arm, joined by
+    quad strips; returns each ring's first vertex index."""
+    starts = []
+    for y, ax, az in zip(ys, rx, rz):
+        ring = np.stack([ax * np.cos(th), np.full_like(th, y), zc + az * np.sin(th)], axis=1)
+        starts.append(mb.add_verts(ring))
+    for a, b in zip(starts, starts[1:]):
+        mb.ring_strip(b, a, ARM_RING, mat)
+    return starts
 
 
 def _ellipsoid(mb: MeshBuilder, centre, axes, radii, mat: int = 0, nu: int = 20, nv: int = 10):
