@@ -30,7 +30,6 @@ Sets (each prints a table and a confusion matrix):
 from __future__ import annotations
 
 import argparse
-import csv
 import glob
 import json
 import math
@@ -47,7 +46,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 from benchlib import POSTURE_OF_COUNT as REAL_POSTURE  # noqa: E402
-from benchlib import REAL, SIL, SIL_COUNT, SIL_NAMES, confusion, table  # noqa: E402
+from benchlib import REAL, SIL, SIL_COUNT, SIL_NAMES, confusion, read_labels, table  # noqa: E402
 
 from blender_handar.perception import HandDetector  # noqa: E402
 from blender_handar.perception.features import analyse_mask  # noqa: E402
@@ -278,15 +277,6 @@ def print_synth(rows, label) -> None:
 
 
 # --------------------------------------------------------------------------------------------------- real photos
-def read_labels() -> list:
-    out = []
-    with open(REAL / "labels.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            out.append({"file": row["filename"], "count": int(row["class"].split("-")[0]),
-                        "box": (int(row["xmin"]), int(row["ymin"]), int(row["xmax"]), int(row["ymax"]))})
-    return out
-
-
 def eval_real(montage: str | None, masks_dir: str | None = None) -> dict:
     res = []
     tiles = []

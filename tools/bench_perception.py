@@ -32,7 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
-from benchlib import POSTURE_OF_COUNT, REAL, SIL, SIL_COUNT, SIL_NAMES, confusion, table  # noqa: E402
+from benchlib import POSTURE_OF_COUNT, REAL, SIL, SIL_COUNT, SIL_NAMES, confusion, read_labels, table  # noqa: E402
 
 from blender_handar.perception import HandDetector, SkinModel  # noqa: E402
 
@@ -52,7 +52,6 @@ def face_regions(img) -> list:
 
 
 def eval_real(model_for=None, label="bundled", sheet=None, verbose=False) -> dict:
-    from train_skin_model import read_labels
     rows = read_labels()
     res = []
     tiles = []
@@ -128,7 +127,6 @@ def textbook_count(img) -> tuple:
 
 
 def eval_textbook() -> dict:
-    from train_skin_model import read_labels
     rows = read_labels()
     ok = 0
     for r in rows:
@@ -280,7 +278,6 @@ def bench_speed(n_repeat: int = 5) -> dict:
     """Median wall-clock and CPU (process) time per call on the 24 photos resized to 640x480, one OpenCV thread.
     The CPU time is the fairer number on a shared machine (other jobs inflate the wall clock)."""
     cv2.setNumThreads(1)
-    from train_skin_model import read_labels
     imgs = [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
             for r in read_labels()]
 

@@ -3,6 +3,7 @@ matrices."""
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -28,3 +29,13 @@ def confusion(labels, preds, row_names, col_names, title) -> str:
         m[a, b] += 1
     rows = [[row_names[i]] + list(m[i]) for i in range(len(row_names))]
     return f"{title}\n" + table(["true \\ predicted"] + list(col_names), rows)
+
+
+def read_labels(data: Path = REAL) -> list[dict]:
+    """The real photos' labels.csv: file name, finger count (class "N-hand") and hand box (x0, y0, x1, y1)."""
+    rows = []
+    with open(data / "labels.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            rows.append({"file": r["filename"], "count": int(r["class"].split("-")[0]),
+                         "box": (int(r["xmin"]), int(r["ymin"]), int(r["xmax"]), int(r["ymax"]))})
+    return rows

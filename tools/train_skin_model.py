@@ -13,7 +13,6 @@ benchmark uses it for leave-one-out cross-validation). grabCut masks are cached 
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
@@ -25,15 +24,8 @@ DATA = ROOT / "tests" / "data" / "real_hands"
 CACHE = Path("/tmp/handar_perception_cache")
 BINS = 128
 sys.path.insert(0, str(ROOT))
-
-
-def read_labels(data: Path = DATA) -> list[dict]:
-    rows = []
-    with open(data / "labels.csv", newline="") as fh:
-        for r in csv.DictReader(fh):
-            rows.append({"file": r["filename"], "count": int(r["class"].split("-")[0]),
-                         "box": (int(r["xmin"]), int(r["ymin"]), int(r["xmax"]), int(r["ymax"]))})
-    return rows
+sys.path.insert(0, str(ROOT / "tools"))
+from benchlib import read_labels  # noqa: E402
 
 
 def grabcut_mask(image: np.ndarray, box) -> np.ndarray:
