@@ -74,7 +74,7 @@ MAX_FINGER_ANGLE = 140.0  # no finger points further back towards the wrist than
 ENTRY_BAND = 0.4     # the arm "enters" through a border when a wide run lies within this many r of it
 ENTRY_DEPTH = 0.8    # ... and the hand covers most of that run's span this many r further in
 ENTRY_GAP = 0.25     # ... counting runs split by gaps narrower than this many r as one
-SIDE_PRIOR = {"bottom": 1.0, "side": 0.65, "top": 0.35}  # where arms enter the picture
+SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.35}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
 
 
