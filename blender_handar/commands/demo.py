@@ -1,10 +1,11 @@
 """``handar demo``: the main job, end to end on data kept in the repository.
 
 1. Calibrate the stereo chessboard pairs in ``tests/data/opencv_stereo`` (OpenCV's real sample pairs).
-2. Track the synthetic sample session ``sample_scenes/demo`` (stereo, 120 frames, with ground truth) and compare the
-   anchor palm pose with the ground truth.
-3. Draw the tracking on every left frame (``tracking_overlay.mp4``) and render AR content on the tracked palm
-   with Blender, composited over a few frames (``ar/*.png``, ``ar_sheet.png``).
+2. Track the synthetic sample session ``sample_scenes/demo`` (stereo, 120 frames, with ground truth), drawing the
+   tracking on every left frame in the same pass (``tracking_overlay.mp4``), and compare the anchor palm pose with
+   the ground truth.
+3. Render AR content on the tracked palm with Blender, composited over a few frames (``ar/*.png``,
+   ``ar_sheet.png``).
 """
 
 from __future__ import annotations
@@ -35,10 +36,9 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _calibrate(args, out)
-    session, results = _track(args, out)
-    _overlay_video(session, results, out / "tracking_overlay.mp4")
+    session, calibration, results = _track(args, out)
     if args.ar_frames > 0:
-        _ar_frames(session, results, out, args.ar_frames)
+        _ar_frames(session, calibration, results, out, args.ar_frames)
     print(f"\neverything the demo wrote is in {out}/")
     return 0
 
@@ -56,56 +56,56 @@ def _calibrate(args, out: Path) -> None:
 
 
 def _track(args, out: Path):
+    """Track the session pair by pair, writing tracking.jsonl and the overlay video in the same pass."""
     import time
+
+    import cv2
 
     from ..evaluation import evaluate, format_summary
     from ..fileio import JsonLinesWriter
+    from ..overlay import draw_tracking
     from ..session import Session
     from ..tracker import Tracker
 
     session = Session(args.session)
+    calibration = session.calibration()
     _say(f"[2/3] tracking {session.frame_count} stereo pairs of {session.folder}")
-    tracker = Tracker(session.calibration(), rectified_input=session.calibration().is_rectified())
+    tracker = Tracker(calibration, rectified_input=calibration.is_rectified())
     times = session.times()
+    video_path = out / "tracking_overlay.mp4"
+    video = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*"mp4v"), session.fps, session.image_size)
+    if not video.isOpened():
+        _say(f"      (OpenCV cannot write {video_path}; overlay video skipped)")
+        video = None
     results = []
-    t0 = time.perf_counter()
+    t_track = 0.0
     with JsonLinesWriter(out / "tracking.jsonl") as writer:
         for i in range(session.frame_count):
             left, right = session.read_pair(i)
+            t0 = time.perf_counter()
             r = tracker.process(left, right, times[i])
+            t_track += time.perf_counter() - t0
             results.append(r)
-            writer.write(r.to_json())
+            row = r.to_json()
+            writer.write(row)
+            if video is not None:
+                video.write(draw_tracking(left, row, calibration.K1, calibration.D1))
             if (i + 1) % 30 == 0:
                 _say(f"      frame {i + 1}/{session.frame_count}")
-    dt = time.perf_counter() - t0
-    print(f"tracked {len(results)} pairs in {dt:.1f} s ({len(results) / dt:.0f} pairs/s incl. JPEG decoding) "
+    if video is not None:
+        video.release()
+    print(f"tracked {len(results)} pairs in {t_track:.1f} s of tracking ({len(results) / t_track:.0f} pairs/s) "
           f"-> {out / 'tracking.jsonl'}")
+    if video is not None:
+        print(f"tracking overlay video -> {video_path}")
     gt = session.ground_truth()
     if gt:
         print(format_summary(evaluate(gt, results)))
     print()
-    return session, results
+    return session, calibration, results
 
 
-def _overlay_video(session, results, path: Path) -> None:
-    import cv2
-
-    from ..overlay import draw_tracking
-
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), session.fps, session.image_size)
-    if not writer.isOpened():
-        _say(f"      (OpenCV cannot write {path}; overlay video skipped)")
-        return
-    cal = session.calibration()
-    K, D = cal.K1, cal.D1
-    for i, r in enumerate(results):
-        left, _ = session.read_pair(i)
-        writer.write(draw_tracking(left, r.to_json(), K, D))
-    writer.release()
-    print(f"tracking overlay video -> {path}")
-
-
-def _ar_frames(session, results, out: Path, count: int) -> None:
+def _ar_frames(session, calibration, results, out: Path, count: int) -> None:
     import cv2
     import numpy as np
 
@@ -118,7 +118,7 @@ def _ar_frames(session, results, out: Path, count: int) -> None:
     from ..blender.ar_composite import render_ar_frames
 
     frames = [(session.read_pair(i)[0], results[i].anchor.camera_from_palm) for i in picks]
-    images = render_ar_frames(session.calibration(), frames, progress=lambda k: _say(f"      frame {picks[k]}"))
+    images = render_ar_frames(calibration, frames, progress=lambda k: _say(f"      frame {picks[k]}"))
     (out / "ar").mkdir(exist_ok=True)
     for i, img in zip(picks, images):
         cv2.imwrite(str(out / "ar" / f"{i:06d}.png"), img)
