@@ -1,0 +1,305 @@
+"""Depth-gated hand segmentation for the stereo tracker (bpy-free): hands are the nearest things in view.
+
+:class:`DepthSegmenter` turns a stereo pair into hand masks for both views; :func:`outline_hands` reduces a mask to
+the outlines and palm discs that stereo association needs (the right view needs no full feature pass).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .stereo import StereoRig
+
+
+class OutlineHand:
+    """A right-view hand reduced to what stereo needs (outline, palm disc, bbox, area): no fingertips, posture or
+    count, which association then does not compare. Built from a depth-gated mask blob in ~0.1 ms, against a few
+    ms for the detector's full features."""
+
+    __slots__ = ("contour", "bbox", "area", "palm_center", "palm_radius", "fingertips", "valleys",
+                 "thumb_index", "posture", "extended_fingers", "confidence", "handedness", "direction")
+
+    def __init__(self, contour, bbox, area, palm_center, palm_radius):
+        self.contour, self.bbox, self.area = contour, bbox, area
+        self.palm_center, self.palm_radius = palm_center, palm_radius
+        self.fingertips, self.valleys = [], []
+        self.thumb_index = self.posture = self.extended_fingers = None
+        self.confidence, self.handedness, self.direction = 0.0, "unknown", (0.0, -1.0)
+
+    def scaled(self, s: float) -> "OutlineHand":
+        x, y, w, h = self.bbox
+        return OutlineHand(np.round(self.contour.astype(np.float64) * s).astype(np.int32),
+                           (int(round(x * s)), int(round(y * s)), int(round(w * s)), int(round(h * s))),
+                           self.area * s * s, (self.palm_center[0] * s, self.palm_center[1] * s),
+                           self.palm_radius * s)
+
+
+def outline_hands(mask, max_hands: int = 3, min_area_frac: float = 0.004, min_relative: float = 0.15) -> list:
+    """The largest blobs of a 0/255 (or 0/1) mask as :class:`OutlineHand` (mask coordinates), largest first."""
+    import cv2
+
+    m01 = (np.asarray(mask) > 0).astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+    if n <= 1:
+        return []
+    H, W = m01.shape
+    order = np.argsort(-st[1:, cv2.CC_STAT_AREA]) + 1
+    biggest = st[order[0], cv2.CC_STAT_AREA]
+    out = []
+    for j in order[:max_hands]:
+        x, y, w, h, a = (int(v) for v in st[j])
+        if a < max(12, min_area_frac * H * W) or a < min_relative * biggest:
+            break
+        x0, y0, x1, y1 = max(0, x - 1), max(0, y - 1), min(W, x + w + 1), min(H, y + h + 1)
+        crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
+        cs, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cs:
+            continue
+        c = max(cs, key=len).reshape(-1, 2) + np.array([x0, y0], np.int32)
+        dt = cv2.distanceTransform(crop, cv2.DIST_L2, 5)
+        _, r, _, (px, py) = cv2.minMaxLoc(dt)
+        out.append(OutlineHand(c.astype(np.int32), (x, y, w, h), float(a), (float(px + x0), float(py + y0)),
+                               float(r)))
+    return out
+
+
+class DepthSegmenter:
+    """Hands are the nearest things: a coarse disparity map (cv2.StereoSGBM at 1/``factor`` resolution of the
+    rectified pair) marks what lies within arm's reach; a colour model is learnt per frame from it (chroma histogram
+    of the near region against the far one, exponentially remembered), back-projected onto each view and gated by
+    the near region mapped back into that view. Skin-coloured walls, doors and faces further away drop out; so does
+    a skin model that does not fit this person or this light. Returns 0/255 masks at the detector's work
+    resolution in the INPUT images' coordinates (raw or rectified), for ``HandDetector.hands_from_mask`` (scale
+    its hands by :attr:`work_scale`)."""
+
+    def __init__(self, rig: StereoRig, factor: int = 4, z_min: float = 0.2, z_max: float = 0.85,
+                 work_width: int = 256, memory: float = 0.5):
+        import cv2
+
+        self.rig = rig
+        self.k = int(factor)
+        w, h = rig.image_size
+        self.size = (w, h)
+        self.low = (w // self.k, h // self.k)
+        kw = max(1, int(math.ceil(w / float(work_width))))  # integer reduction, like the detector's
+        self.work = (w // kw, h // kw)
+        self.kw = kw
+        k = self.k
+        S = np.array([[1.0 / k, 0, 0.5 / k - 0.5], [0, 1.0 / k, 0.5 / k - 0.5], [0, 0, 1]])
+        cal = rig.calib
+        if rig.rectified_input:
+            self.maps = None
+        else:
+            self.maps, self.inverse = [], []
+            ww, wh = self.work
+            gx, gy = np.meshgrid((np.arange(ww) + 0.5) * kw - 0.5, (np.arange(wh) + 0.5) * kw - 0.5)
+            grid = np.column_stack([gx.ravel(), gy.ravel()]).astype(np.float64).reshape(-1, 1, 2)
+            for K, D, R, P in ((cal.K1, cal.D1, cal.R1, cal.P1), (cal.K2, cal.D2, cal.R2, cal.P2)):
+                Pl = (S @ np.asarray(P))[:3, :3]
+                mx, my = cv2.initUndistortRectifyMap(K, D, R, Pl, self.low, cv2.CV_16SC2)
+                self.maps.append((mx, my))
+                # where each work-resolution input pixel falls in the low-res rectified grid (computed once)
+                inv = cv2.undistortPoints(grid, K, D, R=R, P=Pl).reshape(wh, ww, 2).astype(np.float32)
+                self.inverse.append((np.ascontiguousarray(inv[..., 0]), np.ascontiguousarray(inv[..., 1])))
+        f_low = rig.f / k
+        self.d_min = f_low * rig.B / z_max
+        self.d_max = f_low * rig.B / z_min
+        self.num_disp = int(16 * math.ceil((self.d_max + 2) / 16.0))
+        self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
+                                          P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+        self.memory = float(memory)
+        self.far_weight = 3.0
+        self.split_depth_px = 2.0  # split a blob whose two depth groups are this many low-res px apart (0: off)
+        self.hist = None
+        self.interval = 1      # full depth pass every this many frames while tracking (Tracker: depth_interval)
+        self.drift_px = 1      # gate widening per frame of reuse, work pixels (~3 px at 640x480)
+        self._cache = None
+        self._age = 0
+        self.last_cached = False  # the last masks() reused the depth of an earlier pair
+
+    def _half(self, img):
+        """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
+        for a direct 1/3 or 1/4 INTER_AREA reduction), or None for odd sizes. Shared by both reductions below."""
+        import cv2
+
+        h, w = img.shape[:2]
+        if w % 2 or h % 2:
+            return None
+        return cv2.resize(img, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+
+    def _low(self, side, img, half=None):
+        import cv2
+
+        if self.maps is None:
+            if half is not None and self.k % 2 == 0:
+                return cv2.resize(half, self.low, interpolation=cv2.INTER_AREA)  # 2x again (k = 4)
+            return cv2.resize(img, self.low, interpolation=cv2.INTER_AREA)
+        mx, my = self.maps[0 if side == "left" else 1]
+        return cv2.remap(img, mx, my, cv2.INTER_LINEAR)
+
+    def _small(self, img, half=None):
+        """The image at the detector's work resolution (1/kw)."""
+        import cv2
+
+        kw = self.kw
+        if kw == 1:
+            return img
+        if half is not None and kw == 2:
+            return half
+        if half is not None and kw == 3:
+            # 2x area + 1.5x bilinear: nearly the 3x box filter, at a quarter of its cost
+            return cv2.resize(half, self.work, interpolation=cv2.INTER_LINEAR)
+        return cv2.resize(img[: self.work[1] * kw, : self.work[0] * kw], self.work, interpolation=cv2.INTER_AREA)
+
+    def _to_input(self, side, mask_rect):
+        """A low-res rectified mask -> a work-resolution mask in the input image's coordinates."""
+        import cv2
+
+        ww, wh = self.work
+        if self.maps is None:
+            return cv2.resize(mask_rect, (ww, wh), interpolation=cv2.INTER_NEAREST)
+        ix, iy = self.inverse[0 if side == "left" else 1]
+        return cv2.remap(mask_rect, ix, iy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+    def masks(self, left, right, refresh: bool = True):
+        """(left mask, right mask) at work resolution, or None when nothing lies within reach.
+
+        ``refresh=False`` (tracking, hands found last frame): the disparity map, near region and colour model of
+        the last full pass are reused for up to ``interval - 1`` frames (the gate is widened by ``drift_px`` work
+        pixels per reused frame for the hands' motion, on every pair alike); only the colour back-projection and the gate run on
+        these pairs (~1/3 of the cost)."""
+        import cv2
+
+        if not (left.dtype == np.uint8 and left.ndim == 3 and left.shape[2] == 3):
+            from .perception.skin import to_bgr8
+
+            left, right = to_bgr8(left), to_bgr8(right)
+        hl_, hr_ = self._half(left), self._half(right)
+        if (not refresh and self.interval > 1 and self._cache is not None and self.hist is not None
+                and self._age < self.interval - 1):
+            self._age += 1
+            self.last_cached = True
+            return self._views(left, right, hl_, hr_, *self._cache, extra=self._extra())
+        self._cache = None
+        self._age = 0
+        self.last_cached = False
+        ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
+        d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
+        d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
+        near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
+        if near.sum() < 0.002 * near.size:
+            return None
+        near = cv2.morphologyEx(near, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        far = (cv2.dilate(near, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
+        ycc = cv2.cvtColor(ll, cv2.COLOR_BGR2YCrCb)
+        # learn from the confident inside of the near region (block matching fattens objects onto their
+        # background by about half a window)
+        core = cv2.erode(near, np.ones((5, 5), np.uint8))
+        if core.sum() < 0.3 * near.sum():
+            core = near
+        hn = cv2.calcHist([ycc], [1, 2], core, [32, 32], [0, 256, 0, 256])
+        hf = cv2.calcHist([ycc], [1, 2], far, [32, 32], [0, 256, 0, 256])
+        # the background right around the near region: what the matcher may have smeared the hand's disparity
+        # over (weighted up below); a skin-coloured wall elsewhere in the picture is left to the depth gate
+        ring = (cv2.dilate(near, np.ones((15, 15), np.uint8)) - cv2.dilate(near, np.ones((5, 5), np.uint8))) > 0
+        hr = cv2.calcHist([ycc], [1, 2], ring.astype(np.uint8), [32, 32], [0, 256, 0, 256])
+        hn = cv2.GaussianBlur(hn, (3, 3), 0) / max(float(hn.sum()), 1.0)
+        hf = cv2.GaussianBlur(hf, (3, 3), 0) / max(float(hf.sum()), 1.0)
+        hr = cv2.GaussianBlur(hr, (3, 3), 0) / max(float(hr.sum()), 1.0)
+        if self.hist is None:
+            self.hist = [hn, hf, hr]
+        else:
+            a = self.memory
+            self.hist = [a * h0 + (1 - a) * h1 for h0, h1 in zip(self.hist, (hn, hf, hr))]
+        # P(near | colour) against the far region and, weighted up, the ring of background around the near one
+        ratio = (255.0 * self.hist[0] / (self.hist[0] + self.hist[1] + self.far_weight * self.hist[2] + 1e-6)
+                 ).astype(np.float32)
+        # the near region in the right view: shift the left one's pixels by their disparity
+        ys, xs = np.nonzero(near)
+        near_r = np.zeros_like(near)
+        xr = np.round(xs - d[ys, xs]).astype(int)
+        ok = (xr >= 0) & (xr < near.shape[1])
+        near_r[ys[ok], xr[ok]] = 1
+        # disparities of the near pixels in both views (for splitting touching hands at different depths)
+        dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
+        dq_r = np.zeros_like(dq)
+        dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
+        # what the other views need, at input work resolution (also reused by the frames in between)
+        k3 = np.ones((3, 3), np.uint8)
+        cache = []
+        for side, nm, dd in (("left", near, dq), ("right", near_r, dq_r)):
+            cache.append((self._to_input(side, cv2.dilate(nm * 255, k3)),
+                          cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
+        self._cache = (ratio, cache)
+        return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
+
+    def _extra(self) -> int:
+        """Gate widening (work pixels) for the hands' motion over the reused pairs: the same on every pair, fresh
+        or reused, so that a still hand's mask does not change with the depth refresh cycle (pose jitter)."""
+        return (self.interval - 1) * self.drift_px if self.interval > 1 else 0
+
+    def _views(self, left, right, hl_, hr_, ratio, cache, extra: int = 0):
+        import cv2
+
+        out = []
+        g = 5 + 2 * int(extra)
+        grow = np.ones((g, g), np.uint8)
+        for img, half, (gate0, dd) in ((left, hl_, cache[0]), (right, hr_, cache[1])):
+            gate = cv2.dilate(gate0, grow)
+            small = self._small(img, half)
+            bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
+            m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
+            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+            if dd is not None:
+                m = self._split_by_depth(m, dd)
+            out.append(m)
+        return out[0], out[1]
+
+    def _split_by_depth(self, m, dq):
+        """Cut a blob in two where its pixels' disparities form two groups further apart than
+        ``split_depth_px`` (low-res px): the pointer touching the anchor's palm is nearer than it."""
+        import cv2
+
+        v_all = dq[(m > 0) & (dq > 0)]
+        if len(v_all) < 50:
+            return m
+        if (int(v_all.max()) - int(v_all.min())) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
+            return m
+        n, lab, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8), connectivity=8)
+        for j in range(1, n):
+            if st[j, cv2.CC_STAT_AREA] < 0.02 * m.size:
+                continue
+            sel = (lab == j) & (dq > 0)
+            v = dq[sel]
+            if len(v) < 50:
+                continue
+            t, _ = cv2.threshold(v.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+            lo, hi = v[v <= t], v[v > t]
+            if min(len(lo), len(hi)) < 0.15 * len(v) or (np.median(hi) - np.median(lo)) / 4.0 < self.split_depth_px:
+                continue
+            # two groups, not one hand spanning depths (a tilted hand): a clear valley between the two peaks
+            hist = np.bincount(v // 2, minlength=128).astype(np.float64)
+            hist = np.convolve(hist, np.ones(3) / 3.0, mode="same")
+            tb = int(t) // 2
+            p_lo, p_hi = int(np.argmax(hist[:tb + 1])), tb + 1 + int(np.argmax(hist[tb + 1:]))
+            if p_hi - p_lo < 2 or hist[p_lo:p_hi + 1].min() > 0.5 * min(hist[p_lo], hist[p_hi]):
+                continue
+            # pixels without a disparity go with their nearest labelled neighbour (a small dilation of each side)
+            blob = lab == j
+            near_side = (blob & (dq > t)).astype(np.uint8)
+            far_side = (blob & (dq > 0) & (dq <= t)).astype(np.uint8)
+            k = np.ones((3, 3), np.uint8)
+            for _ in range(3):
+                grow_n = cv2.dilate(near_side, k) & blob & (far_side == 0)
+                grow_f = cv2.dilate(far_side, k) & blob & (near_side == 0)
+                near_side, far_side = near_side | grow_n, far_side | grow_f
+            cut = blob & ~((cv2.dilate(near_side, k) > 0) & (cv2.dilate(far_side, k) > 0))  # a seam between them
+            m[blob & ~cut] = 0
+        return m
+
+    @property
+    def work_scale(self) -> float:
+        """Input pixels per work-resolution mask pixel."""
+        return float(self.kw)
