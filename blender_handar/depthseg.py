@@ -118,6 +118,7 @@ class DepthSegmenter:
         self._cache = None
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
+        self.roi = True           # colour and gate on the gate's bounding box only (False: the whole frame, same masks)
 
     def _half(self, img):
         """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
@@ -139,19 +140,34 @@ class DepthSegmenter:
         mx, my = self.maps[0 if side == "left" else 1]
         return cv2.remap(img, mx, my, cv2.INTER_LINEAR)
 
-    def _small(self, img, half=None):
-        """The image at the detector's work resolution (1/kw)."""
+    def _small(self, img, half=None, rows=None):
+        """The image at the detector's work resolution (1/kw); ``rows`` = (y0, y1): only those work-resolution
+        rows (y0 even for kw = 3), the same pixels as the whole reduction's rows. ``half``: the whole image at half
+        resolution when already computed (else only the rows needed are reduced)."""
         import cv2
 
         kw = self.kw
+        ww, wh = self.work
+        y0, y1 = (0, wh) if rows is None else rows
         if kw == 1:
-            return img
-        if half is not None and kw == 2:
-            return half
-        if half is not None and kw == 3:
-            # 2x area + 1.5x bilinear: nearly the 3x box filter, at a quarter of its cost
-            return cv2.resize(half, self.work, interpolation=cv2.INTER_LINEAR)
-        return cv2.resize(img[: self.work[1] * kw, : self.work[0] * kw], self.work, interpolation=cv2.INTER_AREA)
+            return img[y0:y1]
+        H, W = img.shape[:2]
+        even = W % 2 == 0 and H % 2 == 0
+        if kw == 2 and even:
+            return half[y0:y1] if half is not None else cv2.resize(
+                img[2 * y0:2 * y1], (W // 2, y1 - y0), interpolation=cv2.INTER_AREA)
+        if kw == 3 and even and y0 % 2 == 0 and (y1 % 2 == 0 or y1 == wh):
+            # 2x area + 1.5x bilinear: nearly the 3x box filter, at a quarter of its cost. Rows: the vertical
+            # step is exactly 1.5 (h = 3 wh), so rows 1.5 y0.. of the half image give work rows y0.. exactly
+            hy0, hy1 = 3 * y0 // 2, min(H // 2, (3 * y1 + 1) // 2)
+            if half is None:
+                hh = cv2.resize(img[2 * hy0:2 * hy1], (W // 2, hy1 - hy0), interpolation=cv2.INTER_AREA)
+            else:
+                hh = half[hy0:hy1]
+            if rows is None or (y0 == 0 and y1 == wh):
+                return cv2.resize(hh, self.work, interpolation=cv2.INTER_LINEAR)
+            return cv2.resize(hh, (ww, y1 - y0), interpolation=cv2.INTER_LINEAR)
+        return cv2.resize(img[kw * y0:kw * y1, : ww * kw], (ww, y1 - y0), interpolation=cv2.INTER_AREA)
 
     def _to_input(self, side, mask_rect):
         """A low-res rectified mask -> a work-resolution mask in the input image's coordinates."""
@@ -176,15 +192,15 @@ class DepthSegmenter:
             from .perception.skin import to_bgr8
 
             left, right = to_bgr8(left), to_bgr8(right)
-        hl_, hr_ = self._half(left), self._half(right)
         if (not refresh and self.interval > 1 and self._cache is not None and self.hist is not None
                 and self._age < self.interval - 1):
             self._age += 1
             self.last_cached = True
-            return self._views(left, right, hl_, hr_, *self._cache, extra=self._extra())
+            return self._views(left, right, None, None, *self._cache, extra=self._extra())
         self._cache = None
         self._age = 0
         self.last_cached = False
+        hl_, hr_ = self._half(left), self._half(right)
         ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
         d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
         d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
@@ -241,25 +257,43 @@ class DepthSegmenter:
         return (self.interval - 1) * self.drift_px if self.interval > 1 else 0
 
     def _views(self, left, right, hl_, hr_, ratio, cache, extra: int = 0):
+        """Both views' masks: skin colour by the near/far model, gated by the near region. All but the reduction
+        to work resolution runs on the gate's bounding box only (with ``roi``; the masks are zero outside it
+        either way, and the same bit for bit), so that work scales with the hands' size, not the image's."""
         import cv2
 
         out = []
         g = 5 + 2 * int(extra)
         grow = np.ones((g, g), np.uint8)
+        ww, wh = self.work
         for img, half, (gate0, dd) in ((left, hl_, cache[0]), (right, hr_, cache[1])):
-            gate = cv2.dilate(gate0, grow)
-            small = self._small(img, half)
+            m = np.zeros((wh, ww), np.uint8)
+            if self.roi:
+                bx, by, bw, bh = cv2.boundingRect(gate0)
+                if bw == 0 or bh == 0:
+                    out.append(m)
+                    continue
+                # the gate's dilation, the closing (which must see the zeros around the mask) and a pixel spare
+                mg = g // 2 + 3
+                x0, y0 = max(0, bx - mg), max(0, by - mg) // 2 * 2      # even rows: see _small
+                x1, y1 = min(ww, bx + bw + mg), min(wh, (by + bh + mg + 1) // 2 * 2)
+            else:
+                x0, y0, x1, y1 = 0, 0, ww, wh
+            gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
+            small = self._small(img, half, (y0, y1))[:, x0:x1]
             bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
-            m = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
-            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+            mc = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
+            mc = cv2.morphologyEx(mc, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
             if dd is not None:
-                m = self._split_by_depth(m, dd)
+                mc = self._split_by_depth(mc, dd[y0:y1, x0:x1], m.size)
+            m[y0:y1, x0:x1] = mc
             out.append(m)
         return out[0], out[1]
 
-    def _split_by_depth(self, m, dq):
+    def _split_by_depth(self, m, dq, full_size=None):
         """Cut a blob in two where its pixels' disparities form two groups further apart than
-        ``split_depth_px`` (low-res px): the pointer touching the anchor's palm is nearer than it."""
+        ``split_depth_px`` (low-res px): the pointer touching the anchor's palm is nearer than it. ``m`` may be a
+        crop of the whole mask (``full_size``: the whole mask's pixel count, for the blob size threshold)."""
         import cv2
 
         v_all = dq[(m > 0) & (dq > 0)]
@@ -269,7 +303,7 @@ class DepthSegmenter:
             return m
         n, lab, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8), connectivity=8)
         for j in range(1, n):
-            if st[j, cv2.CC_STAT_AREA] < 0.02 * m.size:
+            if st[j, cv2.CC_STAT_AREA] < 0.02 * (full_size or m.size):
                 continue
             sel = (lab == j) & (dq > 0)
             v = dq[sel]

@@ -113,3 +113,17 @@ def test_outline_hands_give_the_right_view_outline_and_palm_disc():
     assert h.contour[:, 1].min() <= 21 and h.posture is None and h.fingertips == []
     h3 = h.scaled(3.0)
     assert abs(h3.palm_radius - 3 * h.palm_radius) < 1e-9 and h3.contour[:, 1].min() == 3 * h.contour[:, 1].min()
+
+
+def test_masks_on_the_gate_box_equal_the_whole_frame_masks():
+    # the colour/gate work runs on the gate's bounding box only (and the reduction on its rows): the masks must be
+    # the same as over the whole frame, on fresh and on reused-depth pairs, with two hands and a far wall
+    cal, left, right, _ = scene()
+    l2, r2 = _two_hands(cal, pose_matrix([-0.06, 0.0, 0.50]), pose_matrix([0.05, 0.06, 0.36], 0, 0, 60))
+    a, b = DepthSegmenter(StereoRig(cal)), DepthSegmenter(StereoRig(cal))
+    b.roi = False
+    a.interval = b.interval = 3
+    for i, (l, r) in enumerate([(left, right), (left, right), (l2, r2), (l2, r2), (l2, r2)]):
+        ma, mb = a.masks(l, r, refresh=i in (0, 2)), b.masks(l, r, refresh=i in (0, 2))
+        assert a.last_cached == b.last_cached == (i in (1, 3, 4))
+        assert all((x > 0).sum() > 500 and np.array_equal(x, y) for x, y in zip(ma, mb))
