@@ -1,0 +1,143 @@
+"""The stereo tracker on REAL hand appearance: pseudo-stereo pairs built from the 24 real photos.
+
+    .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
+
+We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
+rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
+box) is a layer at ``--depth`` metres, the rest of the room (the hand inpainted away) a layer at ``--wall`` metres,
+each shifted by its disparity d = f B / z (f 600 px at 640x480, B 60 mm). The pair is fronto-parallel, so the
+true palm normal is the camera's -Z axis and the true palm depth is ``--depth``.
+
+What this measures: whether depth-gated segmentation, association and the palm plane work on real skin colours,
+real rooms and real faces (the faces and walls stay at the far depth), not only on renders. What it does not:
+perspective between the views, real stereo noise, slanted palms (the synthetic sessions cover those).
+
+Printed: per photo the tracker's hand (nearest to the labelled box), its finger count and posture against the
+label, palm depth error and normal angle; then the totals, beside the single-image detector on the same photo.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+from benchlib import POSTURE_OF_COUNT, REAL, read_labels, table  # noqa: E402
+from train_skin_model import cached_hand_mask  # noqa: E402
+
+from blender_handar.calibration import StereoCalibration  # noqa: E402
+from blender_handar.perception import HandDetector  # noqa: E402
+from blender_handar.tracker import Tracker, TrackerSettings  # noqa: E402
+
+W, H, F, B = 640, 480, 600.0, 0.06
+
+
+def shift(img, d: float):
+    """The view of a fronto-parallel layer from the right camera: x_right = x_left - d."""
+    M = np.float32([[1, 0, -d], [0, 1, 0]])
+    return cv2.warpAffine(img, M, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def make_pair(img, mask, z_hand: float, z_wall: float):
+    d_hand, d_wall = F * B / z_hand, F * B / z_wall
+    grow = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
+    room = cv2.inpaint(img, grow, 5, cv2.INPAINT_TELEA)
+    right = shift(room, d_wall)
+    m_r = shift(mask, d_hand) > 127
+    right[m_r] = shift(img, d_hand)[m_r]
+    return img, right
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--depth", type=float, default=0.45, help="hand layer depth, m (default 0.45)")
+    ap.add_argument("--wall", type=float, default=3.0, help="room layer depth, m (default 3.0)")
+    ap.add_argument("--sheet", help="write a contact sheet of the right views with the tracked hands")
+    a = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
+    calib = StereoCalibration.rectified_identity(K, B, (W, H))
+    rows, tiles, tot = [], [], {"n": 0, "found": 0, "count": 0, "posture": 0, "n3": 0, "pose": 0, "n_open": 0,
+                                 "det_count": 0, "false": 0}
+    dz, dn = [], []
+    for r in read_labels():
+        full = cv2.imread(str(REAL / "images" / r["file"]))
+        mask = cached_hand_mask(r["file"], full, r["box"])
+        sx, sy = W / full.shape[1], H / full.shape[0]
+        img = cv2.resize(full, (W, H), interpolation=cv2.INTER_AREA)
+        mask = cv2.resize(mask, (W, H), interpolation=cv2.INTER_NEAREST)
+        x0, y0, x1, y1 = r["box"]
+        box = (x0 * sx, y0 * sy, x1 * sx, y1 * sy)
+        left, right = make_pair(img, mask, a.depth, a.wall)
+        tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True, independent=True)
+        res = tracker.process(left, right, 0.0)
+        inside = [h for h in res.hands if box[0] <= h.palm_center_px[0] <= box[2] and box[1] <= h.palm_center_px[1] <= box[3]]
+        h = inside[0] if inside else None
+        det = [d for d in HandDetector().detect(img)
+               if box[0] <= d.palm_center[0] <= box[2] and box[1] <= d.palm_center[1] <= box[3]]
+        want = POSTURE_OF_COUNT.get(r["count"])
+        tot["n"] += 1
+        tot["false"] += len(res.hands) - len(inside)
+        tot["det_count"] += bool(det) and det[0].extended_fingers == r["count"]
+        z_err = ang = None
+        if h is not None:
+            tot["found"] += 1
+            tot["count"] += h.extended_fingers == r["count"]
+            z_err = 1000 * (h.palm_center_m[2] - a.depth)
+            dz.append(abs(z_err))
+            if h.palm_normal is not None:
+                ang = math.degrees(math.acos(max(-1.0, min(1.0, -float(h.palm_normal[2])))))
+                dn.append(ang)
+        if want:
+            tot["n3"] += 1
+            tot["posture"] += h is not None and h.posture == want
+        if r["count"] == 5:
+            tot["n_open"] += 1
+            tot["pose"] += h is not None and h.camera_from_palm is not None
+        rows.append([r["file"], r["count"], h.extended_fingers if h else "-", h.posture if h else "none",
+                     f"{z_err:+.1f}" if z_err is not None else "-", f"{ang:.1f}" if ang is not None else "-",
+                     det[0].extended_fingers if det else "-", len(res.hands) - len(inside)])
+        if a.sheet:
+            t = right.copy()
+            for hh in res.hands:
+                u, v = (int(round(c)) for c in hh.palm_center_px)
+                u = int(round(u - F * B / max(hh.palm_center_m[2], 1e-3)))
+                cv2.circle(t, (u, v), 6, (0, 255, 0), 2)
+                cv2.putText(t, f"{hh.posture} {hh.extended_fingers} z={hh.palm_center_m[2]:.2f}", (u - 60, v - 12),
+                            cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 255, 0), 2)
+            tiles.append(cv2.resize(np.hstack([left, t]), (640, 240)))
+    print("# Real photos as pseudo-stereo pairs (tools/bench_real_stereo.py)\n")
+    print(f"hand layer at {a.depth:.2f} m (disparity {F * B / a.depth:.1f} px), room at {a.wall:.2f} m "
+          f"({F * B / a.wall:.1f} px); f {F:.0f} px, baseline {1000 * B:.0f} mm, {W}x{H}, tracker in independent mode\n")
+    print(table(["photo", "fingers", "tracker count", "tracker posture", "depth err mm", "normal err deg",
+                 "single-image count", "other hands"], rows))
+    n = tot["n"]
+    med = lambda v: f"{float(np.median(v)):.1f}" if v else "-"  # noqa: E731
+    print()
+    print(table(["measure", "value"], [
+        ["hand found (stereo)", f"{tot['found']}/{n}"],
+        ["finger count right (stereo)", f"{100 * tot['count'] / n:.1f} % ({tot['count']}/{n})"],
+        ["finger count right (single image, same photos at 640x480)", f"{100 * tot['det_count'] / n:.1f} % ({tot['det_count']}/{n})"],
+        ["grab/point/open right (stereo)", f"{100 * tot['posture'] / max(1, tot['n3']):.1f} % ({tot['posture']}/{tot['n3']})"],
+        ["open hands with a pose", f"{tot['pose']}/{tot['n_open']}"],
+        ["palm depth error, median |mm|", med(dz)],
+        ["palm normal error, median deg", med(dn)],
+        ["other hands reported (false)", tot["false"]]]))
+    if a.sheet and tiles:
+        rows_img = [np.hstack(tiles[i:i + 2]) if i + 1 < len(tiles) else np.hstack([tiles[i], np.zeros_like(tiles[i])])
+                    for i in range(0, len(tiles), 2)]
+        cv2.imwrite(a.sheet, np.vstack(rows_img))
+        print(f"\nsheet: {a.sheet}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
