@@ -170,6 +170,23 @@ def test_postures():
         assert 0.0 < conf <= 1.0
 
 
+@pytest.mark.parametrize("reach,expected", [(1.0, 0), (2.0, 1)])
+def test_thumb_across_a_fist_is_not_extended(reach, expected):
+    """A fist (palm + arm, no fingers) with a lone thumb pointing sideways (100 degrees from the hand axis): short,
+    its tip within SIDE_TIP_MIN palm radii of the centre (lying across the fist) it is not extended; reaching out
+    far it is (the 'thumb' posture)."""
+    R, c = 40, np.array([320.0, 260.0])
+    m = draw(0)
+    a = math.radians(100.0)
+    d = np.array([-math.sin(a), -math.cos(a)])   # to the image left and a little down
+    base = c + d * 0.6 * R
+    tip = c + d * (reach + 0.75) * R
+    cv2.line(m, tuple(int(v) for v in base), tuple(int(v) for v in tip), 255, int(0.5 * R))
+    hand = analyse_mask(m)
+    assert hand.extended_fingers == expected, hand.details["fingers"]
+    assert classify(hand)[0] == ("grab" if expected == 0 else "other")
+
+
 @pytest.mark.parametrize("name", ["empty", "pixel", "full", "tiny", "line", "huge", "bool3"])
 def test_robust_to_degenerate_masks(name):
     if name == "empty":

@@ -55,7 +55,11 @@ from blender_handar.perception.posture import apply as apply_posture  # noqa: E4
 POSTURES = ["open", "point", "grab", "other"]
 
 
-def gt_posture(p: str) -> str:
+def gt_posture(p: str, n: int | None = None) -> str:
+    """The issue-4 posture of a GT hand: the synthetic 'four' preset (four fingers extended) is ``open`` by
+    issue 4's definition (open = four or five fingers extended, spread or together)."""
+    if p == "four" or (p not in ("open", "point", "grab") and n == 4 and p != "relaxed"):
+        return "open"
     return p if p in ("open", "point", "grab") else "other"
 
 
@@ -160,12 +164,11 @@ def synth_rows(roots: list, montage: str | None, direct: bool = False) -> list:
             if lab.ndim == 3:
                 lab = lab[..., 0]
             for gt in rec.get("hands", []):
-                if not gt.get("palm_center_visible", {}).get("left", True):
-                    continue
+                # every hand counts for fingers and posture; the palm-centre error only where the GT centre is
+                # visible (not behind a tucked thumb or the other hand)
                 pc = gt.get("palm_center_px", {})
                 pc = pc.get("left") if isinstance(pc, dict) else pc
-                if pc is None:
-                    continue
+                pc_vis = pc is not None and gt.get("palm_center_visible", {}).get("left", True)
                 lid = 1 if gt.get("side") == "left" else 2
                 m = ((lab == lid) * 255).astype(np.uint8)
                 if not m.any():
@@ -177,13 +180,14 @@ def synth_rows(roots: list, montage: str | None, direct: bool = False) -> list:
                 else:
                     hs = det.hands_from_mask(m)
                     hand = hs[0] if hs else None
-                want = gt_posture(gt.get("posture", "other"))
+                want = gt_posture(gt.get("posture", "other"), gt.get("extended_fingers"))
                 row = {"session": str(base), "frame": fr, "side": gt.get("side"),
                        "key": gt.get("posture_key", gt.get("posture")), "count": int(gt.get("extended_fingers", -9)),
                        "posture": want, "got": hand.extended_fingers if hand else -1,
                        "got_posture": hand.posture if hand else "none",
                        "handedness": hand.handedness if hand else "unknown",
-                       "palm_err": math.hypot(hand.palm_center[0] - pc[0], hand.palm_center[1] - pc[1]) if hand else None,
+                       "palm_err": math.hypot(hand.palm_center[0] - pc[0], hand.palm_center[1] - pc[1])
+                       if hand and pc_vis else None,
                        "palm_r": hand.palm_radius if hand else None}
                 tips_gt = gt.get("fingertips_px", {}).get("left")
                 vis = gt.get("fingertips_visible", {}).get("left")
@@ -216,8 +220,9 @@ def synth_rows(roots: list, montage: str | None, direct: bool = False) -> list:
                         hc = None
                     tile = draw(crop, hc, f"{base.name[:8]}/{fr} {row['key']} {row['count']}->{row['got']}", 200)
                     s = 200.0 / max(crop.shape)
-                    cv2.drawMarker(tile, (int((pc[0] - x0) * s), int((pc[1] - y0) * s)), (0, 255, 255),
-                                   cv2.MARKER_CROSS, 10, 1)
+                    if pc is not None:
+                        cv2.drawMarker(tile, (int((pc[0] - x0) * s), int((pc[1] - y0) * s)), (0, 255, 255),
+                                       cv2.MARKER_CROSS, 10, 1)
                     rows[-1]["tile"] = tile
     return rows
 

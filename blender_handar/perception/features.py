@@ -76,6 +76,11 @@ ENTRY_DEPTH = 0.8    # ... and the hand covers most of that run's span this many
 ENTRY_GAP = 0.25     # ... counting runs split by gaps narrower than this many r as one
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.35}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
+PALM_PART = 0.72     # with an arm entry: the parts at least this wide (x the widest, r) are palm candidates; the one
+#                      farthest from the entry is the palm
+SIDE_ANGLE = 90.0    # a lone finger pointing further than this from the hand axis (sideways or back) can only be
+SIDE_TIP_MIN = 2.0   # the thumb, and it counts only when its tip reaches this far (r): a thumb lying across a fist
+#                      sticks out sideways too, but stays near the palm
 
 
 @dataclass
@@ -409,7 +414,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
     if entry is not None:
         # the palm is the wide part farthest from where the arm enters the picture (not the forearm near the
         # camera, which can be as wide as the palm)
-        k, labw, stw, _ = cv2.connectedComponentsWithStats((dt >= 0.72 * r).astype(np.uint8), connectivity=8)
+        k, labw, stw, _ = cv2.connectedComponentsWithStats((dt >= PALM_PART * r).astype(np.uint8), connectivity=8)
         if k > 2:
             best = None
             for j in range(1, k):
@@ -522,6 +527,9 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
                             "width": width, "sel": sel_j, "kind": "residual",
                             "angle": _ang(fdir, tv)})
         pts_res = (xs, ys, rx, ry, dc)
+        if len(fingers) == 1 and abs(fingers[0]["angle"]) > math.radians(SIDE_ANGLE) \
+                and fingers[0]["dtip"] < SIDE_TIP_MIN * r:
+            fingers = []  # the only protrusion points sideways and stays near the palm: a thumb along a fist
         # touching fingers count by width, in finger widths measured on this hand when two or more fingers stand
         # apart (fingers are thinner relative to the palm on some hands), else FINGER_WIDTH
         ws = sorted(f_["width"] for f_ in fingers)
