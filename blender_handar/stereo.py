@@ -73,6 +73,8 @@ class StereoHand:
     dense_points: np.ndarray | None = None  # (k, 3) u, v, d samples used (full-res rectified px), for debugging
     axis: np.ndarray | None = None   # (3,) unit +Y on the palm plane (towards the fingers)
     palm_center_dt: np.ndarray | None = None  # the detector's palm centre on the plane (before the tip rule)
+    radius_m: float | None = None    # this view's palm radius (distance transform) in metres on the plane
+    far_along_m: float | None = None  # the open hand's far end (middle fingertip), metres from the centre along +Y
 
 
 class StereoRig:
@@ -739,9 +741,17 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
 # --- the whole per-hand step ---------------------------------------------------------------------------------
 
 def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: StereoSettings,
-                dense: bool = True, d0: float | None = None) -> StereoHand | None:
+                dense: bool = True, d0: float | None = None, radius_m: float | None = None,
+                prior_center=None, anchor: bool = False) -> StereoHand | None:
     """Triangulate one associated hand (``d0``: its disparity from :func:`associate`, else the palm centres').
-    Returns None when it fails the depth gate."""
+    ``radius_m``: the hand's metric palm radius known from earlier frames (a tracked hand's size does not change;
+    this frame's distance-transform radius shrinks when the other hand covers part of the palm): it then scales
+    the open hand's centre rule instead of this frame's radius. ``prior_center``: the hand's palm centre in the
+    previous frame (rectified left frame): the far end of the silhouette counts as the middle fingertip also when
+    it lies where that centre predicts (the distance-transform centre jumps when the other hand cuts the palm).
+    ``anchor``: the hand carries content: its palm plane and centre rule are wanted even when its posture reads
+    other than open in this frame (fingers hidden behind the other hand). Returns None when it fails the depth
+    gate."""
     from .pose import ray_plane
 
     if d0 is None or not np.isfinite(d0):
@@ -760,7 +770,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if dense and left_img is not None and right_img is not None:
         n_outline = 0
         cnt = rig.rectify_points("left", _pts(hl, "contour"))
-        open_hand = (getattr(hl, "posture", "open") == "open" or int(getattr(hl, "extended_fingers", 5)) >= 3
+        open_hand = (anchor or getattr(hl, "posture", "open") == "open" or int(getattr(hl, "extended_fingers", 5)) >= 3
                      or not settings.plane_for_open_only)
         tips_rect = rig.rectify_points("left", _pts(hl, "fingertips"))
         if not open_hand and len(cnt) >= 8 and len(tips_rect):
@@ -813,13 +823,16 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             center, normal = None, None
     axis = None
     center_dt = center
+    r_meas = far_along = None
     if center is not None:
+        r_meas = scale_r * center[2] / rig.f
         # +Y on the plane: the detector's wrist->fingers direction lifted onto the palm plane
         direction, _ = _hand_axis(rig, hl, pl, scale_r)
         far = ray_plane(rig.ray(np.asarray(pl) + direction * scale_r), center, normal)
         if far is not None and np.linalg.norm(far - center) > 1e-6:
             axis = (far - center) / np.linalg.norm(far - center)
-        if axis is not None and settings.center_from_tip_r and getattr(hl, "posture", None) == "open":
+        is_open = getattr(hl, "posture", None) == "open"
+        if axis is not None and settings.center_from_tip_r and (is_open or (anchor and prior_center is not None)):
             # the distance-transform centre of a silhouette slides along the hand with the wrist and the finger
             # webs; an open hand's far end (the middle fingertip) is a fixed anatomical distance from the palm
             # centre, in palm radii: put the centre there along the axis (metric, on the plane), keep it across
@@ -828,11 +841,16 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             if len(cnt) >= 8:
                 top2 = cnt[int(np.argmax((cnt - np.asarray(pl)) @ direction))]
                 top = ray_plane(rig.ray(top2), center, normal)
-                r3 = scale_r * center[2] / rig.f
+                r3 = float(radius_m) if radius_m else r_meas
                 if top is not None:
                     along = float((top - center) @ axis)
-                    if 2.5 * r3 < along < (settings.center_from_tip_r + 1.0) * r3:  # a plausible far end only
-                        center = center + (along - settings.center_from_tip_r * r3) * axis
+                    k_r = settings.center_from_tip_r * r3
+                    ok = is_open and 2.5 * r3 < along < k_r + r3  # a plausible far end only
+                    if not ok and prior_center is not None:  # ... or where the last centre puts the fingertip
+                        ok = abs(float((top - np.asarray(prior_center, np.float64)) @ axis) - k_r) < 0.75 * r3
+                    if ok:
+                        center = center + (along - k_r) * axis
+                        far_along = settings.center_from_tip_r * r3
                 if settings.center_across:
                     center = _center_across(rig, cnt, center, normal, axis, r3)
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
@@ -870,4 +888,5 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                       palm_right_rect=np.asarray(pr, np.float64), disparity=rig.depth_to_disparity(center[2]),
                       palm_center=np.asarray(center, np.float64), plane_normal=normal, plane_inliers=inliers,
                       fingertips=tips3, valleys=vall3, fingertips_left_rect=tips_l, valleys_left_rect=vall_l,
-                      dense_points=samples, axis=axis, palm_center_dt=center_dt)
+                      dense_points=samples, axis=axis, palm_center_dt=center_dt, radius_m=r_meas,
+                      far_along_m=far_along)

@@ -15,7 +15,9 @@ content, kept while visible; pointer = the other), and hold-then-lost when a han
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import math
 import threading
 import time
 
@@ -38,6 +40,14 @@ class TrackerSettings:
     posture_enter_frames: int = 3    # hysteresis: a new posture must be seen this many frames in a row
     posture_enter_confidence: float = 0.5
     posture_stay_confidence: float = 0.3
+    consistent_m: float = 0.025      # the anchor not reading open: its pose is kept (not held) when within this
+    consistent_deg: float = 15.0     # distance and angle (normal and +Y) of its last measured pose
+    axis_jump_deg: float = 40.0      # +Y turning more than this in one frame: the last +Y is kept (0: off) ...
+    axis_jump_frames: int = 15       # ... unless the new direction holds this many frames
+    merged_area: float = 1.3         # a silhouette this much larger than the track's usual one has another hand
+    #                                  merged in: only its palm plane is used (position and +Y from the last pose)
+    size_frames: int = 60            # a track's metric palm radius: the median over its last this many open,
+    #                                  unobstructed views (scales the palm-centre rule; 0: this frame's radius)
     smoothing: bool = True
     filter: PoseFilterParams = dataclasses.field(default_factory=PoseFilterParams)
     stereo: StereoSettings = dataclasses.field(default_factory=StereoSettings)
@@ -115,6 +125,11 @@ class Measurement:
     fingertips: list
     palm_center_px: tuple
     image_x: float
+    radius_m: float | None = None    # this view's metric palm radius (for the track's size), None: do not learn
+    area_m2: float | None = None     # this view's silhouette area on the palm's depth (m^2)
+    merged: bool = False             # the silhouette is much larger than the track's: another hand merged in
+    forced: bool = False             # a palm plane only because the hand is the anchor (it reads closed): the
+    #                                  pose is used only when it agrees with the last one
 
 
 class _Track:
@@ -133,6 +148,18 @@ class _Track:
         self.was_anchor = False
         self.last_open = -1e9
         self.created = 0.0
+        self.radii = collections.deque(maxlen=max(1, int(settings.size_frames)))
+        self.size_frames = int(settings.size_frames)
+        self.px = (0.0, 0.0)             # last palm centre in the left image
+        self.areas = collections.deque(maxlen=max(1, int(settings.size_frames)))
+        self.raw_pose = None             # last measured (unfiltered) pose reported, and its time
+        self.raw_time = -1e9
+        self.axis_meas = None            # last measured +Y, and for how many frames it has jumped from raw_pose's
+        self.axis_jumps = 0
+
+    def radius_m(self):
+        """The hand's metric palm radius from its recent open, unobstructed views (None until seen)."""
+        return float(np.median(self.radii)) if self.radii and self.size_frames else None
 
 
 def _order_fingertips(hand, tips3):
@@ -202,6 +229,7 @@ class Tracker:
             self.frame = frame + 1
             if t is None:
                 t = float(frame) / 30.0
+            self._now = float(t)
             if self.independent:
                 self.tracks, self.next_id = [], 1
                 for d in self.detectors:
@@ -234,12 +262,21 @@ class Tracker:
             pairs = associate(self.rig, hl, hr, self.settings.stereo)
             t_rect = 0.0
             for i, j, pl, pr, d0 in pairs:
+                prev = self._predict(hl[i])  # the track this hand most likely continues: its size and position
                 sh = stereo_hand(self.rig, hl[i], hr[j], pl, pr, left, right, self.settings.stereo,
-                                 dense=self.settings.dense, d0=d0)
+                                 dense=self.settings.dense, d0=d0,
+                                 radius_m=None if prev is None else prev.radius_m(),
+                                 prior_center=None if prev is None or prev.position is None
+                                 else self.rig.R1 @ prev.position,
+                                 anchor=prev is not None and prev.role == "anchor")
                 if sh is not None:
                     stereo.append(sh)
             t2 = time.perf_counter()
             meas = [m for m in (self._measure(sh) for sh in stereo) if m is not None]
+            for a in meas:  # a hand's size is learnt from open views with no other hand close by
+                if a.radius_m is not None and any(float(np.linalg.norm(a.center - b.center)) <= 0.15
+                                                  for b in meas if b is not a):
+                    a.radius_m = None
             if self.segmenter is not None and self.segmenter.last_cached and ms is not None:
                 # a pair segmented with an earlier pair's depth gate sees a hand entering the view only in part
                 # (cut by the stale gate): such pairs only update the hands already tracked, they start none
@@ -255,6 +292,21 @@ class Tracker:
             timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
                             "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
             return FrameResult(frame=int(frame), time=float(t), hands=hands, timings=timings)
+
+    def _predict(self, hand):
+        """The track this left-view hand most likely continues (the nearest last image position within 2.5 palm
+        radii, seen within the hold time), or None (a new hand, or independent mode)."""
+        if self.independent or not self.tracks:
+            return None
+        p = np.asarray(hand.palm_center, np.float64)
+        best, best_d = None, 2.5 * float(hand.palm_radius)
+        for tr in self.tracks:
+            if tr.last is None or tr.last_seen is None or self._now - tr.last_seen > self.settings.hold_s:
+                continue
+            d = float(np.linalg.norm(p - np.asarray(tr.px, np.float64)))
+            if d < best_d:
+                best, best_d = tr, d
+        return best
 
     def _detect(self, k, image, timings):
         det = self.detectors[k]
@@ -291,9 +343,13 @@ class Tracker:
         if normal is None:
             normal = -center / max(np.linalg.norm(center), 1e-9)  # unknown: towards the camera
         fingertips = [p for p in _order_fingertips(hand, tips) if p is not None]
+        learn = sh.radius_m if getattr(hand, "posture", None) == "open" and sh.plane_normal is not None else None
+        zf = float(sh.palm_center[2]) / float(rig.f)
         return Measurement(hand=hand, center=center, normal=normal, pose=pose, fingertips=fingertips,
                            palm_center_px=tuple(float(v) for v in hand.palm_center),
-                           image_x=float(hand.palm_center[0]))
+                           image_x=float(hand.palm_center[0]), radius_m=learn,
+                           area_m2=float(getattr(hand, "area", 0.0)) * zf * zf,
+                           forced=getattr(hand, "posture", None) != "open" and int(hand.extended_fingers) < 3)
 
     def _towards_middle(self, sh, n_rect):
         """Direction (rectified frame) from the palm centre towards the middle finger's base: the detector's
@@ -355,10 +411,17 @@ class Tracker:
             tr.last_seen = t
             tr.position = m.center
             tr.image_x = m.image_x
+            tr.px = m.palm_center_px
             hd = getattr(m.hand, "handedness", "unknown")
             if hd in ("left", "right"):
                 tr.handedness = hd
             tr.posture = tr.hyst.update(m.hand.posture, float(getattr(m.hand, "confidence", 1.0)))
+            if tr.areas and m.area_m2 and len(tr.areas) >= 3 and \
+                    m.area_m2 > st.merged_area * float(np.median(tr.areas)):
+                m.merged = True  # the other hand (or something else) merged into this one's silhouette
+            elif m.radius_m is not None:  # learn the hand's size from clean open views
+                tr.radii.append(float(m.radius_m))
+                tr.areas.append(float(m.area_m2))
         # roles: the anchor keeps its role while visible (or held)
         anchor = next((tr for tr in self.tracks if tr.role == "anchor"), None)
         if anchor is not None and t - anchor.last_seen > st.hold_s:
@@ -393,8 +456,13 @@ class Tracker:
         for tr in list(self.tracks):
             age = t - tr.last_seen
             m = seen.get(id(tr))
+            if m is not None:
+                m = self._stabilise_axis(tr, m, t)
+                if m.forced and m.pose is not None and not self._consistent(tr, m, t):
+                    m = dataclasses.replace(m, pose=None)
             if (m is not None and tr.role == "anchor" and m.hand.posture != "open" and tr.last is not None
-                    and tr.last.camera_from_palm is not None and t - tr.last_open <= st.hold_s):
+                    and tr.last.camera_from_palm is not None and t - tr.last_open <= st.hold_s
+                    and not self._consistent(tr, m, t)):
                 # the anchor seen but not open (partly hidden, or closing): its palm pose from this view is not
                 # reliable; hold the last open pose briefly
                 res = dataclasses.replace(tr.last, state="held", raw_camera_from_palm=None, posture=tr.posture,
@@ -422,6 +490,63 @@ class Tracker:
         out.sort(key=lambda r: (r.role != "anchor", r.state != "tracking", r.id))
         return out
 
+    def _consistent(self, tr, m, t) -> bool:
+        """A measured pose that agrees with the track's last measured one (within the hold time): the anchor
+        partly hidden behind the other hand still shows its palm plane and far end, so a pose close to the last
+        one is kept (tracking) instead of held."""
+        st = self.settings
+        dt = t - tr.raw_time
+        if m.pose is None or tr.raw_pose is None or dt > 2 * st.hold_s:
+            return False
+        P, Q = np.asarray(m.pose), tr.raw_pose
+        return (float(np.linalg.norm(P[:3, 3] - Q[:3, 3])) <= st.consistent_m + 0.1 * dt
+                and float(P[:3, 2] @ Q[:3, 2]) >= math.cos(math.radians(st.consistent_deg))
+                and float(P[:3, 1] @ Q[:3, 1]) >= math.cos(math.radians(st.consistent_deg)))
+
+    def _stabilise_axis(self, tr, m, t):
+        """+Y (towards the middle finger) turning by more than ``axis_jump_deg`` from one frame to the next is the
+        detector's wrist->fingers direction failing (the other hand merged into the silhouette), not the hand:
+        keep the last +Y (put onto this frame's palm plane) until the new direction has held for
+        ``axis_jump_frames`` frames."""
+        st = self.settings
+        P = m.pose
+        if P is None:
+            return m
+        P = np.asarray(P, np.float64)
+        y_meas = P[:3, 1].copy()
+        ref = tr.raw_pose
+        if ref is None or t - tr.raw_time > st.hold_s:
+            tr.axis_meas, tr.axis_jumps = y_meas, 0
+            return m
+        if m.merged:
+            # the palm plane of this frame, the in-plane position and +Y of the last pose (the merged silhouette's
+            # centre and direction belong to neither hand)
+            n = P[:3, 2]
+            c = ref[:3, 3] - float((ref[:3, 3] - P[:3, 3]) @ n) * n
+            try:
+                pose = palm_frame(c, n, ref[:3, 1])
+            except ValueError:
+                return m
+            return dataclasses.replace(m, pose=pose, center=c)
+        clean = (m.hand.posture == "open" and int(m.hand.extended_fingers) >= 5)
+        if clean or not st.axis_jump_deg:
+            tr.axis_meas, tr.axis_jumps = y_meas, 0
+            return m
+        if float(y_meas @ ref[:3, 1]) >= math.cos(math.radians(st.axis_jump_deg)):
+            tr.axis_meas, tr.axis_jumps = y_meas, 0
+            return m
+        # a jump: count how long the new direction has held (against the previous measured one)
+        same = tr.axis_meas is not None and float(y_meas @ tr.axis_meas) >= math.cos(math.radians(st.axis_jump_deg))
+        tr.axis_jumps = tr.axis_jumps + 1 if same else 1
+        tr.axis_meas = y_meas
+        if tr.axis_jumps >= st.axis_jump_frames:
+            return m
+        try:
+            pose = palm_frame(P[:3, 3], P[:3, 2], ref[:3, 1])
+        except ValueError:
+            return m
+        return dataclasses.replace(m, pose=pose)
+
     def _anchor_preference(self, tr):
         side = self.settings.anchor_hand
         if side not in ("left", "right"):
@@ -436,6 +561,8 @@ class Tracker:
     def _result(self, tr: _Track, m: Measurement, t: float) -> HandResult:
         st = self.settings
         pose = m.pose
+        if pose is not None:
+            tr.raw_pose, tr.raw_time = np.asarray(pose, np.float64), t
         center, normal = m.center, m.normal
         if pose is not None and st.smoothing and not self.independent:
             pose = tr.filter(pose, t)

@@ -197,3 +197,68 @@ def test_anchor_hands_over_to_a_newly_seen_open_hand():
     assert res[6].anchor.state == "tracking" and res[6].anchor.id != res[0].anchor.id
     assert abs(res[6].anchor.palm_center_m[0] - 0.15) < 1e-3
     assert all(h.role != "anchor" for h in res[6].hands if h.id == res[0].anchor.id)
+
+
+def _textured_frames(cal, T0, n, edit=None):
+    """n identical textured pairs of the procedural hand at pose T0; ``edit(k, hl, hr)`` may change frame k's
+    detections (returns the scripts and the views)."""
+    import copy
+
+    left, right, truth = planar_hand_pair(cal, T0, template=TEMPLATE)
+    sl, sr = [], []
+    for k in range(n):
+        hl, hr = truth_hands(cal, truth)
+        hl, hr = copy.copy(hl), copy.copy(hr)
+        if edit is not None:
+            edit(k, hl, hr)
+        sl.append([hl])
+        sr.append([hr])
+    return sl, sr, left, right, truth
+
+
+def _run(cal, sl, sr, left, right, independent=False, **kw):
+    tr = Tracker(cal, TrackerSettings(**kw), detector=(Scripted(sl), Scripted(sr)), independent=independent)
+    return [tr.process(left, right, k / FPS) for k in range(len(sl))]
+
+
+def test_track_size_keeps_the_palm_centre_when_the_palm_radius_shrinks():
+    # the other hand covering part of the palm shrinks its distance-transform radius: the centre rule then uses
+    # the size the track learnt from earlier views, not this frame's radius
+    cal = ideal_rig()
+    T0 = pose_matrix([0.0, 0.0, 0.5], -10, 15, 0)
+
+    def shrink(k, hl, hr):
+        if k >= 5:
+            hl.palm_radius *= 0.8
+            hr.palm_radius *= 0.8
+
+    sl, sr, left, right, truth = _textured_frames(cal, T0, 7, shrink)
+    kw = dict(smoothing=False, stereo=StereoSettings(outline_depth_m=0.0, center_from_tip_r=2.6))
+    tracked = _run(cal, sl, sr, left, right, **kw)
+    single = _run(cal, sl, sr, left, right, independent=True, **kw)
+    c = lambda r: np.array(r.anchor.camera_from_palm)[:3, 3]  # noqa: E731
+    assert np.linalg.norm(c(single[6]) - c(single[4])) > 0.005       # per frame: the centre slides along
+    assert np.linalg.norm(c(tracked[6]) - c(tracked[4])) < 0.0015    # tracked: the learnt size keeps it
+
+
+def test_merged_silhouette_and_direction_jump_keep_the_last_position_and_axis():
+    cal = ideal_rig()
+    T0 = pose_matrix([0.0, 0.0, 0.5], -10, 15, 0)
+
+    def merge(k, hl, hr):
+        if k == 6:  # the other hand merged into the silhouette: twice the area, centre and direction off
+            hl.area = hr.area = 2.0
+            hl.palm_center = (hl.palm_center[0] + 25.0, hl.palm_center[1])
+            hr.palm_center = (hr.palm_center[0] + 25.0, hr.palm_center[1])
+        if k >= 8:  # the direction turned by 90 deg (not a clean open view: 4 fingers)
+            hl.direction = (-hl.direction[1], hl.direction[0])
+            hl.extended_fingers = hr.extended_fingers = 4
+
+    sl, sr, left, right, truth = _textured_frames(cal, T0, 13, merge)
+    res = _run(cal, sl, sr, left, right, smoothing=False, axis_jump_frames=4,
+               stereo=StereoSettings(outline_depth_m=0.0, center_from_tip_r=0.0))
+    T = [np.array(r.anchor.raw_camera_from_palm) for r in res]
+    assert all(r.anchor.state == "tracking" for r in res)
+    assert np.linalg.norm(T[6][:3, 3] - T[5][:3, 3]) < 0.002         # merged: position from the last pose
+    assert rotation_angle_deg(T[8], T[5]) < 3.0                      # a 90 deg jump of +Y is not the hand
+    assert rotation_angle_deg(T[12], T[5]) > 60.0                    # ... unless it holds (4 frames here)
