@@ -437,7 +437,10 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
 
     Lc = np.ascontiguousarray(Lg[:, c0:c1])
     win_view = np.lib.stride_tricks.sliding_window_view
-    V = win_view(Rg, nk, axis=1)[:, c0 + smin:c1 + smin, :]
+    # V[y, c, m] = Rg[y, c0 + smin + c + m]: the right pixel for left column c at shift m (a strided view)
+    Rv = Rg[:, c0 + smin:]
+    V = np.lib.stride_tricks.as_strided(Rv, shape=(hL, c1 - c0, nk), strides=(Rv.strides[0], Rv.strides[1],
+                                        Rv.strides[1]), writeable=False)
     inside = None
     if left_polygon is None:
         N = float(win * win)
@@ -462,15 +465,14 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         w = m.astype(np.float32)
         inside = m[half:-half, half:-half] > 0
         Lw = Lc * w
-        Nw = box_sum(w)[..., None]
-        SL = box_sum(Lw)
-        SLL = box_sum(Lw * Lc)
-        WV = np.ascontiguousarray(w[..., None] * V)
+        # the window sums (box filters are per channel: the three 2D ones in one call; one buffer for the products)
+        S3 = box_sum(np.dstack([w, Lw, Lw * Lc]))
+        Nw, SL, SLL = S3[..., 0:1], S3[..., 1], S3[..., 2]
+        WV = np.empty((hL, c1 - c0, nk), np.float32)
+        np.multiply(w[..., None], V, out=WV)
         SR = box_sum(WV)
-        SRR = box_sum(np.ascontiguousarray(WV * V))
-        SLR = box_sum(np.ascontiguousarray(Lw[..., None] * V))
-        if SLR.ndim == 2:
-            SR, SRR, SLR = SR[..., None], SRR[..., None], SLR[..., None]
+        SRR = box_sum(np.multiply(WV, V, out=WV))
+        SLR = box_sum(np.multiply(Lw[..., None], V, out=WV))
         Nw = np.maximum(Nw, 1.0)
         N = Nw[..., 0]
     varL = np.maximum(SLL - SL * SL / N, 0.0)
