@@ -119,6 +119,9 @@ class DepthSegmenter:
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
         self.roi = True           # colour and gate on the gate's bounding box only (False: the whole frame, same masks)
+        from .handmask import HandMasker
+
+        self.handmask = HandMasker()  # None: the per-frame near/far ratio alone (the masks before handmask.py)
 
     def _half(self, img):
         """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
@@ -281,9 +284,12 @@ class DepthSegmenter:
                 x0, y0, x1, y1 = 0, 0, ww, wh
             gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
             small = self._small(img, half, (y0, y1))[:, x0:x1]
-            bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
-            mc = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
-            mc = cv2.morphologyEx(mc, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+            if self.handmask is not None:  # real-skin colour model + hole filling inside the gate (handmask.py)
+                mc = self.handmask.mask(small, gate, self.hist, left)
+            else:
+                bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
+                mc = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
+                mc = cv2.morphologyEx(mc, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
             if dd is not None:
                 mc = self._split_by_depth(mc, dd[y0:y1, x0:x1], m.size)
             m[y0:y1, x0:x1] = mc
@@ -296,41 +302,60 @@ class DepthSegmenter:
         crop of the whole mask (``full_size``: the whole mask's pixel count, for the blob size threshold)."""
         import cv2
 
-        v_all = dq[(m > 0) & (dq > 0)]
-        if len(v_all) < 50:
+        has = dq[m > 0]
+        if np.count_nonzero(has) < 50:
             return m
+        v_all = has[has > 0]
         if (int(v_all.max()) - int(v_all.min())) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
             return m
-        n, lab, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8), connectivity=8)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        k = np.ones((3, 3), np.uint8)
         for j in range(1, n):
             if st[j, cv2.CC_STAT_AREA] < 0.02 * (full_size or m.size):
                 continue
-            sel = (lab == j) & (dq > 0)
-            v = dq[sel]
+            bx, by, bw, bh = (int(q) for q in st[j, :4])  # the blob's box: all per-pixel work below on it only
+            blob = lab[by:by + bh, bx:bx + bw] == j
+            dqb = dq[by:by + bh, bx:bx + bw]
+            v = dqb[blob & (dqb > 0)]
             if len(v) < 50:
                 continue
             t, _ = cv2.threshold(v.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-            lo, hi = v[v <= t], v[v > t]
-            if min(len(lo), len(hi)) < 0.15 * len(v) or (np.median(hi) - np.median(lo)) / 4.0 < self.split_depth_px:
+            # order statistics from the histogram (v is uint8): the two groups' sizes and medians
+            cnt = np.bincount(v, minlength=256)
+            cum = np.cumsum(cnt)
+            n_lo = int(cum[int(t)])
+            n_hi = len(v) - n_lo
+            if min(n_lo, n_hi) < 0.15 * len(v):
+                continue
+
+            def kth(q):  # the q-th smallest value of v (0-based)
+                return int(np.searchsorted(cum, q, side="right"))
+
+            med_lo = 0.5 * (kth((n_lo - 1) // 2) + kth(n_lo // 2))
+            med_hi = 0.5 * (kth(n_lo + (n_hi - 1) // 2) + kth(n_lo + n_hi // 2))
+            if (med_hi - med_lo) / 4.0 < self.split_depth_px:
                 continue
             # two groups, not one hand spanning depths (a tilted hand): a clear valley between the two peaks
-            hist = np.bincount(v // 2, minlength=128).astype(np.float64)
+            hist = cnt.reshape(128, 2).sum(axis=1).astype(np.float64)
             hist = np.convolve(hist, np.ones(3) / 3.0, mode="same")
             tb = int(t) // 2
             p_lo, p_hi = int(np.argmax(hist[:tb + 1])), tb + 1 + int(np.argmax(hist[tb + 1:]))
             if p_hi - p_lo < 2 or hist[p_lo:p_hi + 1].min() > 0.5 * min(hist[p_lo], hist[p_hi]):
                 continue
-            # pixels without a disparity go with their nearest labelled neighbour (a small dilation of each side)
-            blob = lab == j
-            near_side = (blob & (dq > t)).astype(np.uint8)
-            far_side = (blob & (dq > 0) & (dq <= t)).astype(np.uint8)
-            k = np.ones((3, 3), np.uint8)
+            # pixels without a disparity go with their nearest labelled neighbour (a small dilation of each side);
+            # on the blob's box plus a margin (the dilations must not be cut by the box)
+            x0, y0 = max(0, bx - 5), max(0, by - 5)
+            x1, y1 = min(m.shape[1], bx + bw + 5), min(m.shape[0], by + bh + 5)
+            blob = lab[y0:y1, x0:x1] == j
+            dqb = dq[y0:y1, x0:x1]
+            near_side = (blob & (dqb > t)).astype(np.uint8)
+            far_side = (blob & (dqb > 0) & (dqb <= t)).astype(np.uint8)
             for _ in range(3):
                 grow_n = cv2.dilate(near_side, k) & blob & (far_side == 0)
                 grow_f = cv2.dilate(far_side, k) & blob & (near_side == 0)
                 near_side, far_side = near_side | grow_n, far_side | grow_f
             cut = blob & ~((cv2.dilate(near_side, k) > 0) & (cv2.dilate(far_side, k) > 0))  # a seam between them
-            m[blob & ~cut] = 0
+            m[y0:y1, x0:x1][blob & ~cut] = 0
         return m
 
     @property
