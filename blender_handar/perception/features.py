@@ -227,6 +227,40 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
         scan([d - ox for d in offs if 0 <= d - ox < W], False, SIDE_PRIOR["side"], 1)
     if ox + W >= iw - band:
         scan([iw - 1 - d - ox for d in offs if 0 <= iw - 1 - d - ox < W], False, SIDE_PRIOR["side"], -1)
+    def corner(row: int, col: int, rdir: int, cdir: int, weight: float) -> None:
+        # an arm leaving through a corner of the picture leaves a short run on each of the two borders; the cut
+        # is the chord between their far ends (as wide as the arm however the two runs share it)
+        nonlocal best
+        if not (0 <= row < H and 0 <= col < W) or not m[row, col]:
+            return
+        sa = m[row, col::rdir]
+        sb = m[row::cdir, col]
+        a = int(np.argmin(sa)) if not sa.all() else len(sa)
+        b = int(np.argmin(sb)) if not sb.all() else len(sb)
+        if a < 2 or b < 2:
+            return
+        chord = math.hypot(a, b)
+        if best is not None and chord * weight <= best[2]:
+            return
+        p1, p2 = np.array([col + rdir * (a - 1), row], np.float64), np.array([col, row + cdir * (b - 1)], np.float64)
+        nrm = _unit([p2[1] - p1[1], p1[0] - p2[0]])
+        if nrm[0] * rdir + nrm[1] * cdir < 0:
+            nrm = -nrm
+        inside = 0
+        for t in (0.25, 0.5, 0.75):
+            q = p1 + t * (p2 - p1) + nrm * ENTRY_DEPTH * r
+            qx, qy = int(round(q[0])), int(round(q[1]))
+            inside += int(0 <= qx < W and 0 <= qy < H and m[qy, qx] > 0)
+        if inside >= 2:
+            best = (int(round(chord)), 0.5 * (p1 + p2), chord * weight)
+
+    top, bottom, left, right = -oy, ih - 1 - oy, -ox, iw - 1 - ox
+    side_bottom = 0.5 * (SIDE_PRIOR["bottom"] + SIDE_PRIOR["side"])
+    side_top = 0.5 * (SIDE_PRIOR["top"] + SIDE_PRIOR["side"])
+    corner(bottom, left, 1, -1, side_bottom)
+    corner(bottom, right, -1, -1, side_bottom)
+    corner(top, left, 1, 1, side_top)
+    corner(top, right, -1, 1, side_top)
     if best is None or best[0] < 0.7 * r:
         return None
     return best[:2]
@@ -343,6 +377,36 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
     return best
 
 
+def _palm_by_fingers(m, dt, r, labw, stw, k):
+    """(centre, radius) of the wide part (component of ``labw``) nearest to the longest finger-like residual of
+    the hand opened with a disc of OPEN_R r, or None when nothing sticks out FINGER_LEN r."""
+    ko = max(1, int(round(OPEN_R * r)))
+    core = (dt > ko).astype(np.uint8)
+    d_core = cv2.distanceTransform(1 - core, cv2.DIST_L2, 3)
+    res = ((m > 0) & (d_core > ko + SPLIT * r)).astype(np.uint8)
+    n, lab, st, cen = cv2.connectedComponentsWithStats(res, connectivity=8)
+    if n < 2:
+        return None
+    ys, xs = np.nonzero(res)
+    length = np.zeros(n)
+    np.maximum.at(length, lab[ys, xs], d_core[ys, xs] - ko)
+    length[st[:, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r] = 0
+    length[0] = 0
+    j = int(np.argmax(length))
+    if length[j] < FINGER_LEN * r:
+        return None
+    best = None
+    for q in range(1, k):
+        x_, y_, w_, h_, _a = stw[q]
+        sub = np.where(labw[y_:y_ + h_, x_:x_ + w_] == q, dt[y_:y_ + h_, x_:x_ + w_], 0)
+        _, rv, _, loc = cv2.minMaxLoc(sub)
+        pc = np.array([loc[0] + x_, loc[1] + y_], np.float64)
+        d = float(np.hypot(*(pc - cen[j])))
+        if best is None or d < best[0]:
+            best = (d, pc, float(rv))
+    return best[1], best[2]
+
+
 def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
     """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few)."""
     res = ((m > 0) & (body == 0) & (dfb >= SPLIT * r)).astype(np.uint8)
@@ -426,6 +490,15 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
                 if best is None or d_entry > best[0]:
                     best = (d_entry, pc, float(rv))
             c, r = best[1], best[2]
+    else:
+        # no arm through a border (a sleeve or the frame cut it inside the picture): when the hand has two wide
+        # parts, the forearm near the camera can be wider than a fist or a hand seen edge-on; the palm is the
+        # wide part nearest to the longest finger (a thin part sticking out FINGER_LEN r from the opened hand)
+        k, labw, stw, cw = cv2.connectedComponentsWithStats((dt >= PALM_PART * r).astype(np.uint8), connectivity=8)
+        if k > 2:
+            pc = _palm_by_fingers(m, dt, r, labw, stw, k)
+            if pc is not None:
+                c, r = pc
     pieces = None
     if n > 2:
         # pieces cut off the hand (fingers behind the other hand's finger, a gap in the mask) that lie right next
