@@ -42,7 +42,9 @@ class StereoSettings:
     min_plane_points: int = 12
     plane_for_open_only: bool = True  # palm plane (pose) for open(-ish, >= 3 fingers) hands only; others (point,
     #                                   grab): fingertip depths only, a fraction of the work
-    center_from_tip_r: float = 3.2  # open hand: palm centre this many palm radii from the far end (0: off)
+    center_from_tip_r: float = 3.3  # open hand: palm centre this many palm radii from the far end (0: off);
+    #                                 synthetic GT masks give 3.17-3.34 (far end / track median radius), end to end
+    #                                 3.38-3.43 (masks a little thinner): 3.2 -> 3.3 held-out seed 23 7.2 -> 5.5 mm
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     center_across: bool = True      # open hand: palm centre across the hand = the middle of the palm's width
     plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
