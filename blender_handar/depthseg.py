@@ -107,6 +107,15 @@ class DepthSegmenter:
         self.d_min = f_low * rig.B / z_max
         self.d_max = f_low * rig.B / z_min
         self.num_disp = int(16 * math.ceil((self.d_max + 2) / 16.0))
+        # StereoSGBM leaves its first minDisparity + numDisparities columns without a disparity (the left ~30 % of
+        # the picture at 160 px: a hand there is not near). ``pad_left``: both views are padded on the left so that
+        # every column a hand can be matched in (x >= d_min: the right camera sees it) gets one; the padding's own
+        # matches are dropped (+25 % SGBM time). OFF by default for now: measured on the synthetic sessions
+        # (handmask off) it changes the depth split of touching hands (demo pose rate 93.9 -> 75.5 %) and the
+        # static jitter (0.81 -> 2.14 mm); with the split kept on the old columns demo is back at 93.9 % but the
+        # static jitter stays worse. See the SPEED report.
+        self.pad_left = False
+        self.pad = max(0, self.num_disp - int(math.floor(self.d_min)))
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
         self.memory = float(memory)
@@ -205,8 +214,16 @@ class DepthSegmenter:
         self.last_cached = False
         hl_, hr_ = self._half(left), self._half(right)
         ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
-        d = self.sgbm.compute(cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY))
-        d = d.astype(np.float32) / 16.0 - self.rig.disparity_offset() / self.k
+        gl, gr = cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY)
+        if self.pad_left and self.pad:
+            P = self.pad
+            d = self.sgbm.compute(cv2.copyMakeBorder(gl, 0, 0, P, 0, cv2.BORDER_REPLICATE),
+                                  cv2.copyMakeBorder(gr, 0, 0, P, 0, cv2.BORDER_REPLICATE))[:, P:]
+            d = d.astype(np.float32) / 16.0
+            d[d > np.arange(d.shape[1], dtype=np.float32)[None, :]] = -1.0  # matched into the padding: no match
+        else:
+            d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
+        d -= self.rig.disparity_offset() / self.k
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
         if near.sum() < 0.002 * near.size:
             return None

@@ -127,3 +127,19 @@ def test_masks_on_the_gate_box_equal_the_whole_frame_masks():
         ma, mb = a.masks(l, r, refresh=i in (0, 2)), b.masks(l, r, refresh=i in (0, 2))
         assert a.last_cached == b.last_cached == (i in (1, 3, 4))
         assert all((x > 0).sum() > 500 and np.array_equal(x, y) for x, y in zip(ma, mb))
+
+
+def test_a_hand_in_the_left_third_of_the_picture_is_near():
+    # StereoSGBM gives no disparity in its first numDisparities columns (the left ~30 % at 160 px wide) unless the
+    # views are padded (pad_left, off by default): a hand there must then still be found
+    cal = ideal_rig()
+    T = pose_matrix([-0.17, 0.0, 0.45], 0, 10, 0)                   # palm centre at u ~ 93 px (low-res ~ 23)
+    left, right, truth = planar_hand_pair(cal, T, template=hand_template(), bg=background(640, 480, 3))
+    u, v = (600 * truth["palm_center_m"][:2] / truth["palm_center_m"][2] + [320, 240]).astype(int)
+    assert u < 120
+    seg = DepthSegmenter(StereoRig(cal))
+    seg.pad_left = True
+    ms = seg.masks(left, right)
+    assert ms is not None
+    ml = cv2.resize(ms[0], (640, 480), interpolation=cv2.INTER_NEAREST)
+    assert ml[v - 10:v + 10, u - 10:u + 10].mean() > 200
