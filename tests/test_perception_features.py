@@ -187,6 +187,19 @@ def test_thumb_across_a_fist_is_not_extended(reach, expected):
     assert classify(hand)[0] == ("grab" if expected == 0 else "other")
 
 
+def test_forearm_wider_than_the_hand_is_not_the_palm():
+    """A forearm widening towards the camera (bottom border, 110-130 px wide) carries a narrower edge-on hand (60 px)
+    with the thumb out: the distance-transform maximum sits on the forearm and the hand looks like a far-reaching
+    "finger block"; the palm must be found in the hand and only the thumb counted."""
+    m = np.zeros((480, 640), np.uint8)
+    cv2.fillPoly(m, [np.array([[285, 290], [355, 290], [385, 479], [255, 479]], np.int32)], 255)
+    cv2.ellipse(m, (320, 215), (30, 100), 0, 0, 360, 255, -1)
+    cv2.line(m, (335, 180), (410, 150), 255, 18)
+    for hand in (analyse_mask(m), HandDetector(use_faces=False, adapt=False).hands_from_mask(m)[0]):
+        assert hand.extended_fingers == 1, hand.details["fingers"]
+        assert abs(hand.palm_center[0] - 320) < 15 and 150 < hand.palm_center[1] < 260, hand.palm_center
+
+
 @pytest.mark.parametrize("name", ["empty", "pixel", "full", "tiny", "line", "huge", "bool3"])
 def test_robust_to_degenerate_masks(name):
     if name == "empty":

@@ -65,6 +65,10 @@ WIDTH_ROUND = 0.3    # a component w finger widths wide counts floor(w + 0.3) fi
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
 BLOCK_LEN = 1.1      # a block of touching fingers reaches at least this far beyond BLOCK_START
+BLOCK_FAR = 3.8     # a block reaching farther than this from the palm centre is the hand beyond a forearm circle
+BLOCK_NEAR_ENTRY = 2.0  # ... when that circle lies this near the arm's entry (the forearm is widest near the camera)
+BLOCK_RELOCATE = 1.6  # ... the palm is then the widest point within this many r of the block's far end
+BLOCK_PALM_MIN = 0.4  # ... when it is at least this wide (x the forearm circle's radius)
 BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate fingertip's distance
 WRIST_FINGERS = 3    # without an arm entry, this many clear fingers tell the wrist direction (opposite them)
 PALM_FROM_WRIST = 1.4  # the palm centre lies this far above the wrist (narrowest slice below the palm)
@@ -455,7 +459,8 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     return 0.4 * r + (i + 0.5) * step
 
 
-def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand | None:
+def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=None) -> Hand | None:
+    m_in = m
     comp = _component(m)
     if comp is None:
         return None
@@ -475,7 +480,9 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
         return None
     c = np.array(cmax, np.float64)
     entry = _arm_entry(m, r, int(round(ox)), int(round(oy)), int(round(iw)), int(round(ih)))
-    if entry is not None:
+    if force is not None:
+        c, r = force   # (second pass: the palm found inside a "finger block" that reached too far, below)
+    elif entry is not None:
         # the palm is the wide part farthest from where the arm enters the picture (not the forearm near the
         # camera, which can be as wide as the palm)
         k, labw, stw, _ = cv2.connectedComponentsWithStats((dt >= PALM_PART * r).astype(np.uint8), connectivity=8)
@@ -641,6 +648,22 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float) -> Hand 
                      "len": reach - BLOCK_START * r, "width": width, "kind": "block",
                      "angle": _ang(fdir, np.array([rbx[i], rby[i]])), "pts": (bx, by, rbx, rby, dcb)}
             fingers.append(block)
+            if force is None and block["dtip"] > BLOCK_FAR * r and entry is not None \
+                    and float(np.hypot(*(entry[1] - c))) < BLOCK_NEAR_ENTRY * r:
+                # no block of fingers reaches this far from a palm centre: the circle sits on the forearm where it
+                # enters the picture (wider than a fist or an edge-on hand) and the "block" is the hand; its widest
+                # point near the block's far end is the palm — analyse again from there
+                far_ = bp >= reach - BLOCK_RELOCATE * r
+                if far_.any():
+                    vals = dt[by[far_], bx[far_]]
+                    q = int(np.argmax(vals))
+                    if vals[q] >= BLOCK_PALM_MIN * r:
+                        # (kept only when fingers stand out from there: a hand cut by the border whose visible
+                        # fingers form the "block" would read as a fist)
+                        h2 = _analyse(m_in, ox, oy, iw, ih,
+                                      force=(np.array([bx[far_][q], by[far_][q]], np.float64), float(vals[q])))
+                        if h2 is not None and h2.extended_fingers >= 1:
+                            return h2
 
     # tips: one per finger; a group of n touching fingers is split by angle into n tips
     tips, names, angles = [], [], []
