@@ -41,10 +41,20 @@ def outline_hands(mask, max_hands: int = 3, min_area_frac: float = 0.004, min_re
     import cv2
 
     m01 = (np.asarray(mask) > 0).astype(np.uint8)
-    n, lab, st, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+    H, W = m01.shape
+    # the components of the mask's bounding box only (the same components, labels in the same raster order)
+    bx, by, bw, bh = cv2.boundingRect(m01)
+    if bw == 0 or bh == 0:
+        return []
+    n, lab, st, _ = cv2.connectedComponentsWithStats(m01[by:by + bh, bx:bx + bw], connectivity=8)
     if n <= 1:
         return []
-    H, W = m01.shape
+    lab_full = np.zeros((H, W), lab.dtype)
+    lab_full[by:by + bh, bx:bx + bw] = lab
+    lab = lab_full
+    st = st.copy()
+    st[:, 0] += bx
+    st[:, 1] += by
     order = np.argsort(-st[1:, cv2.CC_STAT_AREA]) + 1
     biggest = st[order[0], cv2.CC_STAT_AREA]
     out = []
