@@ -22,6 +22,9 @@ def add_arguments(parser):
     parser.add_argument("--warmup", type=int, default=10, help="untimed pairs first (default 10)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     parser.add_argument("--threads", type=int, default=1, help="cv2.setNumThreads (default 1: single-threaded)")
+    parser.add_argument("--repeat", type=int, default=1, help="time the sequence this many times (fresh tracker "
+                        "each) and report the fastest run: on a shared machine the other processes only ever slow a "
+                        "run down (default 1)")
 
 
 # --- a procedural stereo hand ------------------------------------------------------------------------------
@@ -187,6 +190,8 @@ def run(args) -> int:
     cv2.setNumThreads(max(1, int(args.threads)))
     if args.frames < 1:
         raise HandARError("--frames must be at least 1")
+    if args.repeat < 1:
+        raise HandARError("--repeat must be at least 1")
     pairs = []
     if args.session:
         from ..session import Session
@@ -208,55 +213,76 @@ def run(args) -> int:
             pairs.append((left, right, t))
         source = "procedural 640x480 sequence (flat textured hand, 60 mm baseline)"
     w, h = calib.image_size
-    tracker = Tracker(calib, TrackerSettings())
     print(f"handar bench: {source}, {w}x{h}, {args.frames} pairs after {args.warmup} warm-up, "
-          f"cv2 threads {cv2.getNumThreads()}", file=sys.stderr)
-    stages = ["rectify", "segment", "features", "stereo", "pose", "filter"]
-    acc = {k: [] for k in stages}
-    totals = []
-    cpus = []  # CPU time of this thread per pair: what other processes on a loaded machine do not inflate
-    found = 0
+          f"cv2 threads {cv2.getNumThreads()}" + (f", best of {args.repeat} runs" if args.repeat > 1 else ""),
+          file=sys.stderr)
     import os
 
     load0 = os.getloadavg()
+    runs = [_time_run(Tracker(calib, TrackerSettings()), pairs, args.frames, args.warmup)
+            for _ in range(args.repeat)]
+    best = min(runs, key=lambda r: float(np.mean(r["totals"])))        # the least disturbed run (wall)
+    cpu_best = min(float(np.mean(r["cpus"])) for r in runs)
+    stages = list(best["stages"])
+    acc, totals, cpus = best["stages"], best["totals"], best["cpus"]
+    med = {s: float(np.median(acc[s])) for s in stages}
+    mean = {s: float(np.mean(acc[s])) for s in stages}
+    total_mean = float(np.mean(totals))
+    # each stage's share of the pair's wall time applied to its CPU time: the stages' CPU milliseconds, which
+    # other processes on the machine do not inflate (an estimate: the stages are timed by wall clock)
+    cpu_mean = float(np.mean(cpus))
+    share = {s: mean[s] / max(total_mean, 1e-9) for s in stages}
+    stage_cpu = {s: share[s] * cpu_mean for s in stages}
+    out = {"source": source, "image_size": [w, h], "frames": args.frames, "threads": cv2.getNumThreads(),
+           "stage_ms_median": med, "stage_ms_mean": mean, "total_ms_mean": total_mean,
+           "total_ms_median": float(np.median(totals)), "pairs_per_second": 1000.0 / total_mean,
+           "pose_rate": best["found"] / args.frames, "cpu_ms_mean": cpu_mean,
+           "cpu_ms_median": float(np.median(cpus)), "pairs_per_cpu_second": 1000.0 / cpu_mean,
+           "pairs_per_second_median": 1000.0 / float(np.median(totals)),
+           "stage_cpu_ms_estimate": stage_cpu, "repeats": args.repeat,
+           "pairs_per_second_runs": [1000.0 / float(np.mean(r["totals"])) for r in runs],
+           "pairs_per_cpu_second_best": 1000.0 / cpu_best,
+           "load_average": [round(v, 2) for v in load0]}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{'stage':<10} {'median ms':>10} {'mean ms':>10} {'share':>7} {'cpu ms':>8}")
+        for s in stages:
+            print(f"{s:<10} {med[s]:>10.3f} {mean[s]:>10.3f} {100 * share[s]:>6.1f}% {stage_cpu[s]:>8.3f}")
+        print(f"{'total':<10} {out['total_ms_median']:>10.3f} {total_mean:>10.3f} {'':>7} {cpu_mean:>8.3f}")
+        print(f"{'cpu':<10} {out['cpu_ms_median']:>10.3f} {out['cpu_ms_mean']:>10.3f}   (this thread's CPU time; "
+              f"'cpu ms' per stage = its share of the wall time x the CPU time)")
+        runs_txt = ""
+        if args.repeat > 1:
+            runs_txt = " (runs: " + ", ".join(f"{v:.0f}" for v in out["pairs_per_second_runs"]) + " wall)"
+        print(f"stereo pairs per second: {out['pairs_per_second']:.0f} wall (mean), "
+              f"{out['pairs_per_second_median']:.0f} wall (median), {out['pairs_per_cpu_second']:.0f} per CPU "
+              f"second{runs_txt}   (pose found in {100 * out['pose_rate']:.0f} % of pairs; load average "
+              f"{load0[0]:.2f}: other processes share these cores)")
+    return 0
+
+
+def _time_run(tracker, pairs, frames: int, warmup: int) -> dict:
+    """One timed pass: per-pair wall ms per stage (the tracker's timings), wall and thread-CPU ms per pair, pairs
+    with a pose."""
+    stages = ["rectify", "segment", "features", "stereo", "pose", "filter"]
+    acc = {k: [] for k in stages}
+    totals, cpus, found = [], [], 0
     dt_period = 1.0 / 30.0
-    for k in range(args.warmup + args.frames):
+    for k in range(warmup + frames):
         left, right, _ = pairs[k % len(pairs)]
-        t = k * dt_period
         t0 = time.perf_counter()
         c0 = time.thread_time()
-        res = tracker.process(left, right, t)
+        res = tracker.process(left, right, k * dt_period)
         el = time.perf_counter() - t0
         cpu = time.thread_time() - c0
-        if k >= args.warmup:
+        if k >= warmup:
             totals.append(el * 1000.0)
             cpus.append(cpu * 1000.0)
             for s in stages:
                 acc[s].append(res.timings.get(s, 0.0))
             found += any(hh.camera_from_palm is not None for hh in res.hands)
-    med = {s: float(np.median(acc[s])) for s in stages}
-    mean = {s: float(np.mean(acc[s])) for s in stages}
-    total_mean = float(np.mean(totals))
-    out = {"source": source, "image_size": [w, h], "frames": args.frames, "threads": cv2.getNumThreads(),
-           "stage_ms_median": med, "stage_ms_mean": mean, "total_ms_mean": total_mean,
-           "total_ms_median": float(np.median(totals)), "pairs_per_second": 1000.0 / total_mean,
-           "pose_rate": found / args.frames, "cpu_ms_mean": float(np.mean(cpus)),
-           "cpu_ms_median": float(np.median(cpus)), "pairs_per_cpu_second": 1000.0 / float(np.mean(cpus)),
-           "pairs_per_second_median": 1000.0 / float(np.median(totals)),
-           "load_average": [round(v, 2) for v in load0]}
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(f"{'stage':<10} {'median ms':>10} {'mean ms':>10}")
-        for s in stages:
-            print(f"{s:<10} {med[s]:>10.3f} {mean[s]:>10.3f}")
-        print(f"{'total':<10} {out['total_ms_median']:>10.3f} {total_mean:>10.3f}")
-        print(f"{'cpu':<10} {out['cpu_ms_median']:>10.3f} {out['cpu_ms_mean']:>10.3f}   (this thread's CPU time)")
-        print(f"stereo pairs per second: {out['pairs_per_second']:.0f} wall (mean), "
-              f"{out['pairs_per_second_median']:.0f} wall (median), {out['pairs_per_cpu_second']:.0f} per CPU "
-              f"second   (pose found in {100 * out['pose_rate']:.0f} % of pairs; load average "
-              f"{load0[0]:.2f}: other processes share these cores)")
-    return 0
+    return {"stages": acc, "totals": totals, "cpus": cpus, "found": found}
 
 
 def truth_hands(calib, truth, posture="open", right_offset_px=0.0):
