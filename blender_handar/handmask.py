@@ -42,14 +42,14 @@ class HandMasker:
     ``hole_frac``: enclosed holes up to this share of their blob's area are filled."""
 
     def __init__(self, skin_model: SkinModel | None = None, skin_weight: float = 1.0, skin_ref: float = 0.24,
-                 generic_mix: float = 0.3, far_share: float = 0.25, bias: float = 0.0, smooth: float = 1.5,
-                 hole_frac: float = 0.3, min_speck: int = 6):
+                 generic_mix: float = 0.0, far_share: float = 0.25, bias: float = 0.0, smooth: float = 1.5,
+                 hole_frac: float = 0.3, min_speck: int = 6, skin_cap: float = LOG_CLIP, fill: bool = True):
         import cv2
 
         sm = skin_model or SkinModel(image_weight=0.0)
         s, n = sm.generic_skin, sm.generic_non
         post = sm.prior * s / (sm.prior * s + (1 - sm.prior) * n + 1e-12)
-        self._skin_lo = np.clip(skin_weight * (_logit(post) - _logit(skin_ref)), -LOG_CLIP, LOG_CLIP
+        self._skin_lo = np.clip(skin_weight * (_logit(post) - _logit(skin_ref)), -LOG_CLIP, skin_cap
                                 ).astype(np.float32)   # shifted chroma, BINS x BINS
         s = cv2.GaussianBlur(s.astype(np.float32), (0, 0), 1.0)
         self._skin_like = (s / max(float(s.sum()), 1e-12)).astype(np.float32)
@@ -59,6 +59,8 @@ class HandMasker:
         self.smooth = float(smooth)
         self.hole_frac = float(hole_frac)
         self.min_speck = int(min_speck)
+        self.fill = bool(fill)
+        self.far_weight = 3.0   # the segmenter's ring weight in its own near/far ratio (DepthSegmenter.far_weight)
         self._key = None
         self._table = None
         self.last_shift = (0.0, 0.0)
@@ -105,9 +107,15 @@ class HandMasker:
         hand = (1 - self.generic_mix) * near + self.generic_mix * skin_like
         bg = (1 - self.far_share) * ring + self.far_share * far
         flat = 1.0 / (BINS * BINS)
-        lo = np.log((hand + 1e-3 * flat) / (bg + 1e-3 * flat))
-        t = np.clip(lo, -LOG_CLIP, LOG_CLIP) + skin_lo + self.bias
-        self._table = t.astype(np.float32)
+        lo = np.clip(np.log((hand + 1e-3 * flat) / (bg + 1e-3 * flat)), -LOG_CLIP, LOG_CLIP)
+        # added colours: skin by the learnt model AND not clearly the local background
+        add = np.minimum(skin_lo, lo + self.bias)
+        # the segmenter's own near/far ratio (what it used before this module: P(near) >= 0.5), kept as it is
+        h0, h1, h2 = hist
+        ratio = h0 / (h0 + h1 + self.far_weight * h2 + 1e-6)
+        base = cv2.resize(np.clip(_logit(ratio), -LOG_CLIP, LOG_CLIP).astype(np.float32), (BINS, BINS),
+                          interpolation=cv2.INTER_NEAREST)
+        self._table = np.maximum(base, add).astype(np.float32)
         self._key = (hist, tuple(hist))
         return self._table
 
@@ -125,7 +133,7 @@ class HandMasker:
         y = ycc[..., 0]
         m[(y < 20)] = 0
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-        return clean(m, self.hole_frac, self.min_speck) * 255
+        return clean(m, self.hole_frac if self.fill else 0.0, self.min_speck) * 255
 
 
 def clean(m01: np.ndarray, hole_frac: float = 0.3, min_speck: int = 6) -> np.ndarray:
