@@ -525,7 +525,8 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         d_out = d_out + prior[0] * xr + prior[1] * yl + prior[2]
     return {"x": np.broadcast_to(xl, best.shape), "y": np.broadcast_to(yl, best.shape), "d": d_out,
             "peak": peak, "inner": inner, "texture": np.sqrt(varL / N), "s": s, "inside": inside,
-            "support": N / float(win * win)}
+            "support": N / float(win * win), "band": sel if (only is True and band > 0 and inside is not None)
+            else None}
 
 
 def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radius: float, d0: float,
@@ -576,8 +577,11 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
     gx, gy = g["x"], g["y"]
     inside = g["inside"].astype(np.uint8)
     band = max(1, int(settings.outline_band))
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
-    ring = inside & (1 - cv2.erode(inside, k, borderValue=0))
+    if g.get("band") is not None:  # the sweep's own outline band (the same erosion)
+        ring = g["band"]
+    else:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
+        ring = inside & (1 - cv2.erode(inside, k, borderValue=0))
     good = (ring > 0) & g["inner"] & (g["peak"] >= settings.dense_min_zncc) & \
         (g["texture"] >= settings.dense_min_texture) & (g["support"] >= 0.3)
     if center is not None and settings.outline_max_r:
