@@ -251,11 +251,14 @@ def outline_disparity(cl, cr, nbins: int = 24, spread: bool = False):
     return float(np.median(d)), overlap
 
 
-def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings):
+def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings, expected=None):
     """Pairs (i, j, palm_left_rect, palm_right_rect, disparity) of the same hand in both views: the same rows
     (vertical overlap of the rectified outlines, or the palm centres' rows without outlines), similar size and
     posture, a disparity within the depth gate (hands within arm's reach; a skin-coloured wall or face further
-    away is not paired). Best total cost over all assignments (a few hands per view)."""
+    away is not paired). ``expected``: per left hand, the disparity its track had in the previous frame (or None):
+    a pair whose disparity is more than 25 % (and 10 px) away from it is not that hand (a hand does not change its
+    depth by a fifth in one frame; the right view's only blob may be the other hand). Best total cost over all
+    assignments (a few hands per view)."""
     if not left_hands or not right_hands:
         return []
     Lc = rig.rectify_points("left", [h.palm_center for h in left_hands])
@@ -285,6 +288,9 @@ def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings)
                 d = float(Lc[i, 0] - Rc[j, 0])
                 c = dv / tol + (1.0 if overlap else 0.0)
             if not (d_lo * 0.9 <= d <= d_hi * 1.1):
+                continue
+            e = None if expected is None else expected[i]
+            if e is not None and abs(d - e) > max(10.0, 0.25 * e):
                 continue
             c += 2.0 * size
             if getattr(hr, "posture", None) is not None and getattr(hl, "posture", None) != hr.posture:

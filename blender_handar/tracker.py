@@ -259,10 +259,13 @@ class Tracker:
                 hr = self._detect(1, right, timings)
             t1 = time.perf_counter()
             stereo = []
-            pairs = associate(self.rig, hl, hr, self.settings.stereo)
+            prevs = [self._predict(h) for h in hl]  # the tracks these hands most likely continue
+            expected = [None if p is None or p.position is None else
+                        self.rig.depth_to_disparity(float((self.rig.R1 @ p.position)[2])) for p in prevs]
+            pairs = associate(self.rig, hl, hr, self.settings.stereo, expected=expected)
             t_rect = 0.0
             for i, j, pl, pr, d0 in pairs:
-                prev = self._predict(hl[i])  # the track this hand most likely continues: its size and position
+                prev = prevs[i]  # the track this hand most likely continues: its size and position
                 sh = stereo_hand(self.rig, hl[i], hr[j], pl, pr, left, right, self.settings.stereo,
                                  dense=self.settings.dense, d0=d0,
                                  radius_m=None if prev is None else prev.radius_m(),

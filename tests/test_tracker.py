@@ -262,3 +262,15 @@ def test_merged_silhouette_and_direction_jump_keep_the_last_position_and_axis():
     assert np.linalg.norm(T[6][:3, 3] - T[5][:3, 3]) < 0.002         # merged: position from the last pose
     assert rotation_angle_deg(T[8], T[5]) < 3.0                      # a 90 deg jump of +Y is not the hand
     assert rotation_angle_deg(T[12], T[5]) > 60.0                    # ... unless it holds (4 frames here)
+
+
+def test_association_rejects_a_pair_far_from_the_tracked_depth():
+    from blender_handar.stereo import StereoRig, associate
+
+    cal = ideal_rig()
+    hl, hr, truth = hands_at(cal, [0.0, 0.0, 0.5])
+    rig = StereoRig(cal)
+    (i, j, pl, pr, d), = associate(rig, [hl], [hr], StereoSettings())
+    assert abs(d - rig.depth_to_disparity(0.5)) < 3.0
+    assert len(associate(rig, [hl], [hr], StereoSettings(), expected=[d * 1.05])) == 1   # the tracked depth
+    assert associate(rig, [hl], [hr], StereoSettings(), expected=[d * 1.6]) == []         # not this hand
