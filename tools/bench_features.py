@@ -356,43 +356,66 @@ def print_real(r) -> None:
 
 
 # --------------------------------------------------------------------------------------------------- speed
-def bench_speed(roots: list, blob_size: int = 72, n_repeat: int = 3) -> list:
+def bench_speed(roots: list, n_repeat: int = 3) -> list:
+    """Median CPU ms (one OpenCV thread) of (a) analyse_mask + posture per hand on the crop the detector passes
+    (the blob at work resolution: 640x480 -> 213x160), (b) HandDetector.hands_from_mask per 640x480 exact mask
+    (blob search + features of every candidate), (c) HandDetector.detect per real photo (segmentation +
+    features; last_timings split) and (d) the same on synthetic rendered 640x480 frames."""
     cv2.setNumThreads(1)
-    masks = []
+    crops, frames, images = [], [], []
     for root in roots:
         for p in sorted(glob.glob(os.path.join(root, "**", "masks", "left", "*.png"), recursive=True))[:60:3]:
             lab = cv2.imread(p, cv2.IMREAD_UNCHANGED)
+            if lab.ndim == 3:
+                lab = lab[..., 0]
+            frames.append(((lab > 0) * 255).astype(np.uint8))
+            img = cv2.imread(p.replace(os.sep + "masks" + os.sep + "left" + os.sep, os.sep + "left" + os.sep)
+                             .replace(".png", ".jpg"))
+            if img is not None:
+                images.append(img)
             for lid in (1, 2):
                 m = (lab == lid).astype(np.uint8)
                 if m.sum() < 200:
                     continue
-                # as the detector does: 640 -> 1/3 (work width 256), then the blob reduced to <= blob_size
                 small = cv2.resize(m * 255, (m.shape[1] // 3, m.shape[0] // 3), interpolation=cv2.INTER_LINEAR) >= 128
                 x, y, w, h = cv2.boundingRect(small.astype(np.uint8))
-                crop = small[max(0, y - 2):y + h + 2, max(0, x - 2):x + w + 2].astype(np.uint8)
-                f = max(1, int(math.ceil(max(crop.shape) / float(blob_size))))
-                if f > 1:
-                    crop = (cv2.resize(crop * 255, (crop.shape[1] // f, crop.shape[0] // f),
-                                       interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
-                masks.append(crop)
-    d = np.load(SIL)
-    sil = [cv2.resize(im * 255, (128, 128), interpolation=cv2.INTER_LINEAR) for im in d["images"][::97]]
-    sil = [(cv2.resize(m, (72, 72), interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8) for m in sil]
-    out = []
-    for name, items in (("synthetic hands at working resolution", masks), ("silhouettes (72x72)", sil)):
-        if not items:
-            continue
-        cpu, wall = [], []
+                crops.append(small[max(0, y - 2):y + h + 2, max(0, x - 2):x + w + 2].astype(np.uint8))
+    photos = [cv2.imread(str(REAL / "images" / name)) for name in sorted(os.listdir(REAL / "images"))] \
+        if (REAL / "images").is_dir() else []
+    photos = [im for im in photos if im is not None]
+
+    def timed(fn, items, det=None):
+        cpu, seg, feat = [], [], []
         for _ in range(n_repeat):
-            for m in items:
-                t0, c0 = time.perf_counter(), time.process_time()
-                h = analyse_mask(m)
-                if h is not None:
-                    apply_posture(h)
-                wall.append((time.perf_counter() - t0) * 1000)
+            for it in items:
+                c0 = time.process_time()
+                fn(it)
                 cpu.append((time.process_time() - c0) * 1000)
-        out.append([name, len(items), f"{np.mean([max(m.shape) for m in items]):.0f}",
-                    f"{statistics.median(cpu):.3f}", f"{np.percentile(cpu, 90):.3f}", f"{statistics.median(wall):.3f}"])
+                if det is not None and det.last_timings:
+                    seg.append(det.last_timings.get("segment", 0.0))
+                    feat.append(det.last_timings.get("features", 0.0))
+        return cpu, seg, feat
+
+    def per_hand(m):
+        h = analyse_mask(m)
+        if h is not None:
+            apply_posture(h)
+
+    out = []
+    det = HandDetector(use_faces=False, adapt=False)
+    for name, fn, items, d in (("analyse_mask + posture, per hand (work-res crop)", per_hand, crops, None),
+                               ("hands_from_mask, per 640x480 exact mask", det.hands_from_mask, frames, None)):
+        if items:
+            cpu, _, _ = timed(fn, items, d)
+            out.append([name, len(items), f"{statistics.median(cpu):.3f}", f"{np.percentile(cpu, 90):.3f}", "-", "-"])
+    for name, items in (("detect, per real photo (24)", photos), ("detect, per synthetic 640x480 frame", images)):
+        if items:
+            dd = HandDetector()  # as a user runs it (faces every face_interval frames, adaptation on)
+            items = [cv2.resize(im, (640, 480), interpolation=cv2.INTER_AREA) if im.shape[1] != 640 else im
+                     for im in items]
+            cpu, seg, feat = timed(dd.detect, items, dd)
+            out.append([name, len(items), f"{statistics.median(cpu):.3f}", f"{np.percentile(cpu, 90):.3f}",
+                        f"{statistics.median(seg):.3f}" if seg else "-", f"{statistics.median(feat):.3f}" if feat else "-"])
     return out
 
 
@@ -436,8 +459,8 @@ def main(argv=None) -> int:
                            "mask_count_acc": float(np.mean([x["mask_got"] == x["count"] for x in rows]))}
     if "speed" in only:
         sp = bench_speed(roots)
-        print("\n## Speed (analyse_mask + posture per hand, cv2.setNumThreads(1))\n")
-        print(table(["masks", "n", "mean size px", "median CPU ms", "p90 CPU ms", "median wall ms"], sp))
+        print("\n## Speed (CPU ms, cv2.setNumThreads(1); detect's split from its last_timings, wall ms)\n")
+        print(table(["what", "n", "median CPU ms", "p90 CPU ms", "segment ms (median)", "features ms (median)"], sp))
     if a.json:
         Path(a.json).write_text(json.dumps(summary, indent=2, default=float))
     return 0

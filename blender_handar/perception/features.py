@@ -273,6 +273,14 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
 def _component(m: np.ndarray):
     """(filled mask of the largest component with the small pieces right next to it, pieces mask or None, raw
     label data) — holes are filled; returns None when nothing usable is left."""
+    cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return None
+    if len(cs) == 1:
+        # one piece (the common case): no labelling needed
+        filled = np.zeros_like(m)
+        cv2.drawContours(filled, cs, -1, 1, -1)
+        return filled, float(cv2.countNonZero(m)), (2, None, None, None, 1)
     n, lab, stats, cents = cv2.connectedComponentsWithStats(m, connectivity=8)
     if n < 2:
         return None
@@ -301,14 +309,14 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
         m = m.max(axis=2)
     if m.ndim != 2 or m.shape[0] < 3 or m.shape[1] < 3:
         return None
-    m = (m > 0).astype(np.uint8)
-    nz = cv2.findNonZero(m)
-    if nz is None or len(nz) < 6:
+    m = m.astype(bool).view(np.uint8) if m.dtype != np.uint8 or m.max() > 1 else np.ascontiguousarray(m)
+    npx = cv2.countNonZero(m)
+    if npx < 6:
         return None
     H0, W0 = m.shape
     ox, oy = offset
     iw, ih = image_size if image_size is not None else (W0, H0)
-    x, y, w, h = cv2.boundingRect(nz)
+    x, y, w, h = cv2.boundingRect(m)
     g = 2
     x0, y0, x1, y1 = max(0, x - g), max(0, y - g), min(W0, x + w + g), min(H0, y + h + g)
     m = m[y0:y1, x0:x1]
@@ -319,7 +327,7 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
                                      interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
     r_in = float(cv2.distanceTransform(cv2.copyMakeBorder(q, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
                                        cv2.DIST_L2, 3).max()) * f
-    if r_in < 1.5 or len(nz) < 30:
+    if r_in < 1.5 or npx < 30:
         return None  # too small to be a hand (a palm needs a few pixels of radius)
     s = float(np.clip(WORK_RADIUS / r_in, 1.0 / 16, 6.0))
     if 0.8 <= s <= 1.25:
@@ -332,7 +340,8 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
             up = cv2.GaussianBlur(up, (k, k), 0)
             mn = (up >= 128).astype(np.uint8)
         else:
-            mn = (cv2.resize(m * 255, (nw, nh), interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
+            mn = (cv2.resize(m * 255, (nw, nh), interpolation=cv2.INTER_AREA)
+                  >= 128).astype(np.uint8)
         sx, sy = nw / float(m.shape[1]), nh / float(m.shape[0])
     else:
         mn, sx, sy = m, 1.0, 1.0
@@ -379,6 +388,17 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
         k, _, st, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
         best = max(best, int(np.sum(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
     return best
+
+
+def _wide_parts(dt, r):
+    """(count + 1, labels, stats) of the parts at least PALM_PART r wide; labels and stats only when there are
+    two or more (the common single part costs one label pass without statistics)."""
+    wide = (dt >= PALM_PART * r).astype(np.uint8)
+    k, labw = cv2.connectedComponents(wide, connectivity=8)
+    if k <= 2:
+        return k, None, None
+    k, labw, stw, _ = cv2.connectedComponentsWithStats(wide, connectivity=8)
+    return k, labw, stw
 
 
 def _palm_by_fingers(m, dt, r, labw, stw, k):
@@ -485,7 +505,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     elif entry is not None:
         # the palm is the wide part farthest from where the arm enters the picture (not the forearm near the
         # camera, which can be as wide as the palm)
-        k, labw, stw, _ = cv2.connectedComponentsWithStats((dt >= PALM_PART * r).astype(np.uint8), connectivity=8)
+        k, labw, stw = _wide_parts(dt, r)
         if k > 2:
             best = None
             for j in range(1, k):
@@ -501,7 +521,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         # no arm through a border (a sleeve or the frame cut it inside the picture): when the hand has two wide
         # parts, the forearm near the camera can be wider than a fist or a hand seen edge-on; the palm is the
         # wide part nearest to the longest finger (a thin part sticking out FINGER_LEN r from the opened hand)
-        k, labw, stw, cw = cv2.connectedComponentsWithStats((dt >= PALM_PART * r).astype(np.uint8), connectivity=8)
+        k, labw, stw = _wide_parts(dt, r)
         if k > 2:
             pc = _palm_by_fingers(m, dt, r, labw, stw, k)
             if pc is not None:
@@ -530,7 +550,11 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     ko = max(1, int(round(OPEN_R * r)))
     # (opening by distance transforms: erode = farther than ko from the background, the image border not
     # counting as background; dilate back = within ko of the eroded set; ~3x cheaper than morphologyEx)
-    dt_in = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_REPLICATE), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    if pieces is None and not (m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()):
+        dt_in = dt   # the hand does not touch the frame: both borders are background alike
+    else:
+        dt_in = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_REPLICATE), cv2.DIST_L2,
+                                      3)[1:-1, 1:-1]
     core = (dt_in > ko).astype(np.uint8)
     body = ((cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= ko) & (m > 0)).astype(np.uint8) if core.any() \
         else np.zeros_like(m)
@@ -565,44 +589,44 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
 
     # 3a. single fingers (or a few touching ones): residual pixels at least SPLIT r away from the body (this
     # drops slivers along the edge and separates spread fingers joined by webbing)
-    res = (m > 0) & (body == 0) & handside & (dfb >= SPLIT * r)
+    res = ((m > 0) & (body == 0) & handside & (dfb >= SPLIT * r)).astype(np.uint8)
     fingers = []
     protrusions = []
     ys, xs = np.nonzero(res)
     if len(ys):
-        k, lab4, st4, _ = cv2.connectedComponentsWithStats(res.astype(np.uint8), connectivity=8)
+        k, lab4, st4, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
         labs = lab4[ys, xs]
         dd = dfb[ys, xs]
         rx, ry = xs - c[0], ys - c[1]
-        dc = np.hypot(rx, ry)
-        length = np.zeros(k)
-        np.maximum.at(length, labs, dd)
+        dc = np.sqrt(rx * rx + ry * ry)
+        # pixels grouped by component (and by distance from c within it): each component is one slice; its last
+        # pixel is the tip (farthest from c), its length the largest distance from the body
         order_ = np.lexsort((dc, labs))
-        last = np.r_[np.nonzero(np.diff(labs[order_]))[0], len(order_) - 1]
-        itip = np.zeros(k, np.intp)
-        itip[labs[order_][last]] = order_[last]
+        starts = np.searchsorted(labs[order_], np.arange(1, k + 1))
+        length = np.zeros(k)
+        length[1:] = np.maximum.reduceat(dd[order_], starts[:-1]) if k > 1 else []
+        t_ = max(0.15 * r, 1.5)
         for j in range(1, k):
             a = float(st4[j, cv2.CC_STAT_AREA])
+            if a < MIN_COMPONENT * r * r:
+                continue
             L = float(length[j])
-            i = int(itip[j])
+            sel_j = order_[starts[j - 1]:starts[j]]
+            i = int(sel_j[-1])
             tv = np.array([rx[i], ry[i]])
             ang = abs(_ang(fdir, tv))
             width = a / max(L - SPLIT * r, 0.5)
-            if a < MIN_COMPONENT * r * r:
-                continue
             protrusions.append((round(L / r, 2), round(float(dc[i] / r), 2), round(math.degrees(ang)),
                                 round(width / r, 2)))
             if L < FINGER_LEN * r or dc[i] < TIP_MIN * r or ang > math.radians(MAX_FINGER_ANGLE):
                 continue
             if L < FINGER_ELONG * width:
                 continue  # short and wide: a knuckle or a bulge, not a finger
-            sel_j = np.nonzero(labs == j)[0]
             # the width across the finger(s) away from the rounded tip: the length of the level curves of the
             # distance from the body at 25-45 % of the length (area / length underestimates short ones)
-            t_ = max(0.15 * r, 1.5)
             dj = dd[sel_j]
             bw = [float(np.count_nonzero((dj >= q * L) & (dj < q * L + t_))) / t_ for q in (0.25, 0.45)]
-            width = max(width, float(np.median(bw)))
+            width = max(width, 0.5 * (bw[0] + bw[1]))
             fingers.append({"n": 1, "tip": np.array([xs[i], ys[i]], np.float64), "dtip": float(dc[i]), "len": L,
                             "width": width, "sel": sel_j, "kind": "residual",
                             "angle": _ang(fdir, tv)})
@@ -613,12 +637,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         # touching fingers count by width, in finger widths measured on this hand when two or more fingers stand
         # apart (fingers are thinner relative to the palm on some hands), else FINGER_WIDTH
         ws = sorted(f_["width"] for f_ in fingers)
-        fw = float(np.clip(np.mean(ws[:2]), 0.3 * r, FINGER_WIDTH_MAX * r)) if len(ws) >= 2 else FINGER_WIDTH * r
+        fw = min(max(0.5 * (ws[0] + ws[1]), 0.3 * r), FINGER_WIDTH_MAX * r) if len(ws) >= 2 else FINGER_WIDTH * r
         for f_ in fingers:
-            f_["n"] = int(np.clip(math.floor(f_["width"] / fw + WIDTH_ROUND), 1, 4))
+            f_["n"] = min(max(math.floor(f_["width"] / fw + WIDTH_ROUND), 1), 4)
             if f_["n"] >= 3:
                 # three or more touching fingers: each takes less than a free finger's width (as in a block)
-                f_["n"] = int(np.clip(max(f_["n"], round(f_["width"] / (GROUP_WIDTH * r))), 1, 4))
+                f_["n"] = min(max(f_["n"], round(f_["width"] / (GROUP_WIDTH * r)), 1), 4)
             if f_["width"] > 1.3 * fw:
                 # a wide component: spread fingers joined near their roots split into separate runs further out;
                 # count the runs crossing bands at several heights (touching fingers stay one run: width rules)
@@ -640,7 +664,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             lo, hi = BLOCK_START * r + 0.25 * (reach - BLOCK_START * r), reach - 0.25 * (reach - BLOCK_START * r)
             mid = (bp >= lo) & (bp <= hi)
             width = float(mid.sum()) / max(hi - lo, 1.0)
-            nb = int(np.clip(round(width / (GROUP_WIDTH * r)), 1, 4))
+            nb = min(max(round(width / (GROUP_WIDTH * r)), 1), 4)
             rbx, rby = bx - c[0], by - c[1]
             dcb = np.hypot(rbx, rby)
             i = int(np.argmax(dcb))
@@ -680,7 +704,9 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         far = pdc > fg["dtip"] - 0.8 * r
         px, py, prx, pry, pdc = px[far], py[far], prx[far], pry[far], pdc[far]
         a_ = np.arctan2(fdir[0] * pry - fdir[1] * prx, fdir[0] * prx + fdir[1] * pry)
-        edges = np.linspace(float(a_.min()), float(a_.max()) + 1e-6, fg["n"] + 1)
+        lo_, hi_ = float(a_.min()), float(a_.max()) + 1e-6
+        step_ = (hi_ - lo_) / fg["n"]
+        edges = [qk * step_ + lo_ for qk in range(fg["n"])] + [hi_]
         for qk in range(fg["n"]):
             s_ = (a_ >= edges[qk]) & (a_ < edges[qk + 1])
             if s_.any():
@@ -698,8 +724,8 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     # sticking out sideways
     thumb = None
     if len(tips) >= 2:
-        order = np.argsort(angles)
-        gaps = np.diff(np.array(angles)[order])
+        order = sorted(range(len(angles)), key=angles.__getitem__)
+        gaps = [angles[order[q + 1]] - angles[order[q]] for q in range(len(order) - 1)]
         g_lo, g_hi = gaps[0], gaps[-1]
         if max(g_lo, g_hi) > math.radians(28):
             thumb = int(order[0] if g_lo > g_hi else order[-1])
@@ -715,16 +741,22 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     # 5. palm centre: the centre of the palm's own inscribed circle — the body without the forearm (beyond the
     # wrist line) and without a block of fingers (beyond the knuckle line); the whole silhouette's maximum sits
     # near the knuckles when the fingers are held together
-    palm = (body > 0) & handside & ((gx[None, :] ** 2 + gy[:, None] ** 2) <= (1.3 * r) ** 2)
+    # (on the box of the 1.3 r disc only)
+    rr = 1.3 * r
+    px0, py0 = max(0, int(math.floor(c[0] - rr))), max(0, int(math.floor(c[1] - rr)))
+    px1, py1 = min(W, int(math.ceil(c[0] + rr)) + 1), min(H, int(math.ceil(c[1] + rr)) + 1)
+    gxs, gys = gx[px0:px1], gy[py0:py1]
+    palm = (body[py0:py1, px0:px1] > 0) & handside[py0:py1, px0:px1] & \
+        ((gxs[None, :] ** 2 + gys[:, None] ** 2) <= rr ** 2)
     if block is not None:
-        palm &= proj < BLOCK_START * r
+        palm &= proj[py0:py1, px0:px1] < BLOCK_START * r
     c_out, r_out = c, r
     if palm.any():
         dtp = cv2.distanceTransform(cv2.copyMakeBorder(palm.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT,
                                                        value=0), cv2.DIST_L2, 3)[1:-1, 1:-1]
         _, rp, _, lp = cv2.minMaxLoc(dtp)
         if rp >= 0.6 * r:
-            c_out = np.array(lp, np.float64)
+            c_out = np.array([lp[0] + px0, lp[1] + py0], np.float64)
     # ... and when the forearm is in view with a clear wrist (the narrowest slice 0.6-2.4 r below c, narrower
     # than PALM_WRIST_NARROW palm widths, with arm beyond it), the palm centre lies PALM_FROM_WRIST r above it
     wrist = c + wdir * WRIST_CUT * r
@@ -737,8 +769,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
 
     # hand outline without the forearm
     hand_m = ((m > 0) & handside).astype(np.uint8)
-    kk, lab3, st3, _ = cv2.connectedComponentsWithStats(hand_m, connectivity=8)
-    if kk > 2:
+    cs, _ = cv2.findContours(hand_m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return None
+    if len(cs) > 1:
+        # the forearm cut left pieces: keep the one holding the palm (and pieces cut off the hand, see above)
+        kk, lab3, st3, _ = cv2.connectedComponentsWithStats(hand_m, connectivity=8)
         cl = lab3[int(c[1]), int(c[0])]
         if cl == 0:
             cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
@@ -746,10 +782,10 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         if pieces is not None:
             keep_m |= hand_m & pieces
         hand_m = keep_m
+        cs, _ = cv2.findContours(hand_m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cs:
+            return None
     valleys = []
-    cs, _ = cv2.findContours(hand_m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not cs:
-        return None
     cnt = max(cs, key=cv2.contourArea)
     if len(cnt) >= 5:
         try:
@@ -760,14 +796,15 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         if defects is not None:
             for s_, e_, f_, dpt in defects[:, 0]:
                 p = cnt[f_, 0].astype(np.float64)
-                if dpt / 256.0 > 0.5 * r and np.hypot(*(p - c)) < 2.2 * r and float((p - c) @ wdir) < 0.5 * r:
+                if dpt / 256.0 > 0.5 * r and math.hypot(p[0] - c[0], p[1] - c[1]) < 2.2 * r \
+                        and (p[0] - c[0]) * wdir[0] + (p[1] - c[1]) * wdir[1] < 0.5 * r:
                     valleys.append(p)
 
     off = np.array([ox, oy], np.float64)
     x, y, w, h = cv2.boundingRect(cnt)
     hand = Hand(contour=np.round(cnt[:, 0, :] + off).astype(np.int32),
                 bbox=(int(round(x + ox)), int(round(y + oy)), w, h),
-                area=float(hand_m.sum()), palm_center=tuple(c_out + off), palm_radius=r,
+                area=float(cv2.countNonZero(hand_m)), palm_center=tuple(c_out + off), palm_radius=r,
                 fingertips=[tuple(t + off) for t in tips], fingertip_names=names, thumb_index=thumb,
                 valleys=[tuple(v + off) for v in valleys], extended_fingers=count, handedness=handed,
                 direction=(float(fdir[0]), float(fdir[1])), wrist=tuple(wrist + off))
