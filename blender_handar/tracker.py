@@ -44,6 +44,7 @@ class TrackerSettings:
     consistent_deg: float = 15.0     # distance and angle (normal and +Y) of its last measured pose
     axis_jump_deg: float = 40.0      # +Y turning more than this in one frame: the last +Y is kept (0: off) ...
     axis_jump_frames: int = 15       # ... unless the new direction holds this many frames
+    merged_motion: bool = True       # merged silhouette: the position follows the palm patch's image motion
     merged_area: float = 1.3         # a silhouette this much larger than the track's usual one has another hand
     #                                  merged in: only its palm plane is used (position and +Y from the last pose)
     size_frames: int = 60            # a track's metric palm radius: the median over its last this many open,
@@ -154,6 +155,8 @@ class _Track:
         self.areas = collections.deque(maxlen=max(1, int(settings.size_frames)))
         self.raw_pose = None             # last measured (unfiltered) pose reported, and its time
         self.raw_time = -1e9
+        self.patch = None                # the anchor's grey palm patch of the last frame, and its centre (px)
+        self.patch_uv = (0.0, 0.0)
         self.axis_meas = None            # last measured +Y, and for how many frames it has jumped from raw_pose's
         self.axis_jumps = 0
 
@@ -290,7 +293,9 @@ class Tracker:
             self._had_hands = bool(meas) and all(
                 float(np.linalg.norm(a.center - b.center)) > 0.15 for i, a in enumerate(meas) for b in meas[i + 1:])
             t3 = time.perf_counter()
+            self._left_img = left
             hands = self._update(meas, float(t))
+            self._left_img = None
             t4 = time.perf_counter()
             timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
                             "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
@@ -490,6 +495,10 @@ class Tracker:
             for r in out:
                 if r.role == "anchor" and r.state == "lost":
                     r.role = "pointer"
+        if not self.independent and self.settings.merged_motion:
+            for tr in self.tracks:
+                if tr.role == "anchor" and tr.last is not None and tr.last_seen == t:
+                    self._remember_patch(tr, tr.last)
         out.sort(key=lambda r: (r.role != "anchor", r.state != "tracking", r.id))
         return out
 
@@ -522,10 +531,14 @@ class Tracker:
             tr.axis_meas, tr.axis_jumps = y_meas, 0
             return m
         if m.merged:
-            # the palm plane of this frame, the in-plane position and +Y of the last pose (the merged silhouette's
-            # centre and direction belong to neither hand)
+            # the palm plane of this frame, +Y of the last pose, and the last position moved by the image motion of
+            # the palm (phase correlation of the palm patch): the merged silhouette's centre and direction belong
+            # to neither hand
             n = P[:3, 2]
             c = ref[:3, 3] - float((ref[:3, 3] - P[:3, 3]) @ n) * n
+            moved = self._patch_motion(tr, P[:3, 3], n)
+            if moved is not None:
+                c = moved
             try:
                 pose = palm_frame(c, n, ref[:3, 1])
             except ValueError:
@@ -549,6 +562,52 @@ class Tracker:
         except ValueError:
             return m
         return dataclasses.replace(m, pose=pose)
+
+    def _patch_motion(self, tr, point, normal):
+        """The anchor's palm centre moved by the image motion of its palm patch since the last frame (phase
+        correlation of the left view around the last centre), on the plane (point, normal) of this frame; None
+        when unknown or unsure."""
+        import cv2
+
+        img = getattr(self, "_left_img", None)
+        if img is None or tr.patch is None:
+            return None
+        cur = self._grey_patch(img, tr.patch_uv)
+        if cur is None or cur.shape != tr.patch.shape:
+            return None
+        win = cv2.createHanningWindow(cur.shape[::-1], cv2.CV_32F)
+        (dx, dy), response = cv2.phaseCorrelate(tr.patch, cur, win)
+        if response < 0.05 or math.hypot(dx, dy) > 0.5 * cur.shape[0]:
+            return None
+        uv = np.array([[tr.patch_uv[0] + dx, tr.patch_uv[1] + dy]], np.float64)
+        c = self.rig.calib
+        ray = np.append(cv2.undistortPoints(uv.reshape(1, 1, 2), c.K1, c.D1).reshape(2), 1.0)
+        return ray_plane(ray, point, normal)
+
+    @staticmethod
+    def _grey_patch(img, uv, half: int = 48):
+        import cv2
+
+        u, v = int(round(uv[0])), int(round(uv[1]))
+        h, w = img.shape[:2]
+        if u - half < 0 or v - half < 0 or u + half > w or v + half > h:
+            return None
+        p = img[v - half:v + half, u - half:u + half]
+        return (cv2.cvtColor(p, cv2.COLOR_BGR2GRAY) if p.ndim == 3 else p).astype(np.float32)
+
+    def _remember_patch(self, tr, res):
+        """The anchor's palm patch of this frame, around its palm centre (for :meth:`_patch_motion`)."""
+        import cv2
+
+        img = getattr(self, "_left_img", None)
+        tr.patch = None
+        if img is None or res.raw_camera_from_palm is None:
+            return
+        X = np.asarray(res.raw_camera_from_palm, np.float64)[:3, 3]
+        c = self.rig.calib
+        uv = cv2.projectPoints(X.reshape(1, 1, 3), np.zeros(3), np.zeros(3), c.K1, c.D1)[0].reshape(2)
+        tr.patch = self._grey_patch(img, uv)
+        tr.patch_uv = (float(uv[0]), float(uv[1]))
 
     def _anchor_preference(self, tr):
         side = self.settings.anchor_hand

@@ -274,3 +274,36 @@ def test_association_rejects_a_pair_far_from_the_tracked_depth():
     assert abs(d - rig.depth_to_disparity(0.5)) < 3.0
     assert len(associate(rig, [hl], [hr], StereoSettings(), expected=[d * 1.05])) == 1   # the tracked depth
     assert associate(rig, [hl], [hr], StereoSettings(), expected=[d * 1.6]) == []         # not this hand
+
+
+def test_merged_silhouette_follows_the_palm_patch_motion():
+    # the anchor moves 8 px to the right while the other hand is merged into its silhouette: the position follows
+    # the palm's image motion (phase correlation), not the merged blob's centre
+    import copy
+
+    cal = ideal_rig()
+    T0 = pose_matrix([0.0, 0.0, 0.5], -10, 15, 0)
+    left, right, truth = planar_hand_pair(cal, T0, template=TEMPLATE)
+    shift = 8
+    sl, sr, views = [], [], []
+    for k in range(8):
+        hl, hr = (copy.copy(h) for h in truth_hands(cal, truth))
+        s = shift if k >= 6 else 0
+        for h in (hl, hr):
+            h.contour = h.contour + np.array([s, 0], np.int32)
+            h.palm_center = (h.palm_center[0] + s, h.palm_center[1])
+            h.fingertips = [(u + s, v) for u, v in h.fingertips]
+        if k >= 6:
+            hl.area = hr.area = 2.0
+            hl.palm_center = (hl.palm_center[0] + 25.0, hl.palm_center[1])
+        sl.append([hl])
+        sr.append([hr])
+        views.append((np.roll(left, s, axis=1), np.roll(right, s, axis=1)))
+    tr = Tracker(cal, TrackerSettings(smoothing=False, stereo=StereoSettings(outline_depth_m=0.0,
+                                                                              center_from_tip_r=0.0)),
+                 detector=(Scripted(sl), Scripted(sr)))
+    res = [tr.process(l, r, k / FPS) for k, (l, r) in enumerate(views)]
+    p5, p6 = (np.array(res[k].anchor.raw_camera_from_palm)[:3, 3] for k in (5, 6))
+    expect = shift * p5[2] / cal.K1[0, 0]
+    assert res[6].anchor.state == "tracking"
+    assert abs((p6 - p5)[0] - expect) < 0.0015 and abs((p6 - p5)[1]) < 0.0015
