@@ -199,7 +199,10 @@ def print_sil(r) -> None:
 
 def eval_synth(root: str) -> dict | None:
     """Synthetic sessions (``handar synth``): every ``ground_truth.jsonl`` under ``root``; the left camera's image
-    ``left/NNNNNN.jpg`` and, separately, its exact hand masks ``masks/left/NNNNNN.png`` (labels 1, 2 = hands)."""
+    ``left/NNNNNN.jpg`` and, separately, its exact hand masks ``masks/left/NNNNNN.png`` (labels 1, 2 = hands).
+    Every hand visible in the left view counts (also those whose palm centre is hidden); a reported hand is matched
+    to a GT hand when its palm centre lies on that hand's render mask (dilated by 4 px); every other reported hand
+    is a false hand. The palm centre error is measured where the GT palm centre is visible."""
     files = sorted(glob.glob(os.path.join(root, "**", "ground_truth.jsonl"), recursive=True))
     if not files:
         return None
@@ -216,19 +219,39 @@ def eval_synth(root: str) -> dict | None:
                 continue
             lab = cv2.imread(str(base / "masks" / "left" / f"{fr:06d}.png"), cv2.IMREAD_UNCHANGED)
             hands = HandDetector().detect(img)
+            used = set()
             for gt in rec.get("hands", []):
                 pc = gt.get("palm_center_px", {})
                 pc = pc.get("left") if isinstance(pc, dict) else pc
-                if pc is None or not gt.get("palm_center_visible", {}).get("left", True):
+                lid = 1 if gt.get("side") == "left" else 2
+                region = None
+                if lab is not None:
+                    region = cv2.dilate((lab == lid).astype(np.uint8), np.ones((9, 9), np.uint8))
+                    if not region.any():
+                        continue  # this hand is not in the left view
+                elif pc is None:
                     continue
-                best = min(hands, key=lambda h: math.hypot(h.palm_center[0] - pc[0], h.palm_center[1] - pc[1]),
-                           default=None)
-                if best is not None and math.hypot(best.palm_center[0] - pc[0], best.palm_center[1] - pc[1]) > \
-                        2.5 * best.palm_radius:
-                    best = None
+                # a detected hand is this GT hand when its palm centre lies on the hand's render mask (every hand,
+                # also those whose palm centre is hidden, e.g. behind the curled fingers of a point); without a
+                # mask: within 2.5 palm radii of the GT palm centre
+                best = None
+                for i, h in enumerate(hands):
+                    if i in used:
+                        continue
+                    u, v = int(round(h.palm_center[0])), int(round(h.palm_center[1]))
+                    if region is not None:
+                        ok = 0 <= v < region.shape[0] and 0 <= u < region.shape[1] and region[v, u] > 0
+                    else:
+                        ok = math.hypot(h.palm_center[0] - pc[0], h.palm_center[1] - pc[1]) <= 2.5 * h.palm_radius
+                    if ok and (best is None or pc is None or math.hypot(h.palm_center[0] - pc[0], h.palm_center[1] - pc[1])
+                                < math.hypot(hands[best].palm_center[0] - pc[0], hands[best].palm_center[1] - pc[1])):
+                        best = i
+                if best is not None:
+                    used.add(best)
+                    best = hands[best]
+                pc_vis = pc is not None and gt.get("palm_center_visible", {}).get("left", True)
                 mhand = None
                 if lab is not None:
-                    lid = 1 if gt.get("side") == "left" else 2
                     mh = HandDetector().hands_from_mask(((lab == lid) * 255).astype(np.uint8))
                     mhand = mh[0] if mh else None
                 rows.append({"session": base.name, "frame": fr, "key": gt.get("posture_key", gt.get("posture")),
@@ -238,7 +261,9 @@ def eval_synth(root: str) -> dict | None:
                              "mask_got": mhand.extended_fingers if mhand else -1,
                              "mask_posture": mhand.posture if mhand else "none",
                              "palm_err": math.hypot(best.palm_center[0] - pc[0], best.palm_center[1] - pc[1])
-                             if best else None, "fp": max(0, len(hands) - len(rec.get("hands", [])))})
+                             if best and pc_vis else None, "fp": 0})
+            if rows:
+                rows[-1]["fp"] += len(hands) - len(used)  # reported hands that are no GT hand
     if not rows:
         return None
     three = [r for r in rows if r["posture"] in ("open", "point", "grab")]
