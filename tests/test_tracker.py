@@ -307,3 +307,27 @@ def test_merged_silhouette_follows_the_palm_patch_motion():
     expect = shift * p5[2] / cal.K1[0, 0]
     assert res[6].anchor.state == "tracking"
     assert abs((p6 - p5)[0] - expect) < 0.0015 and abs((p6 - p5)[1]) < 0.0015
+
+
+def test_anchor_reading_closed_keeps_a_consistent_pose_and_holds_an_inconsistent_one():
+    # fingers hidden behind the other hand: the anchor reads 'other' with 2 fingers; its palm plane still gives a
+    # pose, kept while it agrees with the last one; a pose far from it is held instead
+    cal = ideal_rig()
+    T0 = pose_matrix([0.0, 0.0, 0.5], -10, 15, 0)
+
+    def hide(k, hl, hr):
+        if k >= 5:
+            for h in (hl, hr):
+                h.posture, h.extended_fingers = "other", 2
+        if k == 7:  # a wrong detection: the palm 40 px off
+            for h in (hl, hr):
+                h.palm_center = (h.palm_center[0] + 40.0, h.palm_center[1])
+                h.contour = h.contour + np.array([40, 0], np.int32)
+
+    sl, sr, left, right, truth = _textured_frames(cal, T0, 8, hide)
+    res = _run(cal, sl, sr, left, right, smoothing=False,
+               stereo=StereoSettings(outline_depth_m=0.0, center_from_tip_r=0.0))
+    a5, a6, a7 = (res[k].anchor for k in (5, 6, 7))
+    assert a5.state == a6.state == "tracking" and a6.camera_from_palm is not None
+    assert np.linalg.norm(np.array(a6.camera_from_palm)[:3, 3] - np.array(res[4].anchor.camera_from_palm)[:3, 3]) < 0.003
+    assert a7.state == "held"
