@@ -579,10 +579,29 @@ class Tracker:
         (dx, dy), response = cv2.phaseCorrelate(tr.patch, cur, win)
         if response < 0.05 or math.hypot(dx, dy) > 0.5 * cur.shape[0]:
             return None
-        uv = np.array([[tr.patch_uv[0] + dx, tr.patch_uv[1] + dy]], np.float64)
-        c = self.rig.calib
-        ray = np.append(cv2.undistortPoints(uv.reshape(1, 1, 2), c.K1, c.D1).reshape(2), 1.0)
-        return ray_plane(ray, point, normal)
+        return ray_plane(self._ray_of((tr.patch_uv[0] + dx, tr.patch_uv[1] + dy)), point, normal)
+
+    def _px_of(self, X):
+        """Pixel of the left INPUT image (raw, or rectified with ``rectified_input``) of a point in the unrectified
+        left camera frame."""
+        import cv2
+
+        rig = self.rig
+        if rig.rectified_input:
+            return rig.project(rig.R1 @ np.asarray(X, np.float64))[0]
+        c = rig.calib
+        return cv2.projectPoints(np.asarray(X, np.float64).reshape(1, 1, 3), np.zeros(3), np.zeros(3),
+                                 c.K1, c.D1)[0].reshape(2)
+
+    def _ray_of(self, uv):
+        """Ray (unrectified left camera frame) through a pixel of the left input image."""
+        import cv2
+
+        rig = self.rig
+        if rig.rectified_input:
+            return rig.ray(uv) @ rig.R1  # rectified ray -> unrectified (R1^T r)
+        c = rig.calib
+        return np.append(cv2.undistortPoints(np.asarray(uv, np.float64).reshape(1, 1, 2), c.K1, c.D1).reshape(2), 1.0)
 
     @staticmethod
     def _grey_patch(img, uv, half: int = 48):
@@ -597,15 +616,11 @@ class Tracker:
 
     def _remember_patch(self, tr, res):
         """The anchor's palm patch of this frame, around its palm centre (for :meth:`_patch_motion`)."""
-        import cv2
-
         img = getattr(self, "_left_img", None)
         tr.patch = None
         if img is None or res.raw_camera_from_palm is None:
             return
-        X = np.asarray(res.raw_camera_from_palm, np.float64)[:3, 3]
-        c = self.rig.calib
-        uv = cv2.projectPoints(X.reshape(1, 1, 3), np.zeros(3), np.zeros(3), c.K1, c.D1)[0].reshape(2)
+        uv = self._px_of(np.asarray(res.raw_camera_from_palm, np.float64)[:3, 3])
         tr.patch = self._grey_patch(img, uv)
         tr.patch_uv = (float(uv[0]), float(uv[1]))
 
