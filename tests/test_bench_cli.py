@@ -23,3 +23,12 @@ def test_bench_table_and_bad_repeat(handar):
     assert "stereo pairs per second" in r.stdout and "cpu ms" in r.stdout and "features" in r.stdout
     r = handar("bench", "--frames", "2", "--repeat", "0")
     assert r.returncode == 2 and "--repeat" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bench_profile_lists_the_most_expensive_functions(handar):
+    r = handar("bench", "--frames", "2", "--warmup", "1", "--profile", "5", "--json")
+    assert r.returncode == 0, r.stderr
+    prof = json.loads(r.stdout)["profile"]
+    assert len(prof) == 5 and all(p["calls"] >= 1 and p["cum_ms_per_pair"] >= p["own_ms_per_pair"] >= 0 for p in prof)
+    assert [p["own_ms_per_pair"] for p in prof] == sorted((p["own_ms_per_pair"] for p in prof), reverse=True)
+    assert "cProfile" in r.stderr

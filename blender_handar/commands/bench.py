@@ -22,6 +22,9 @@ def add_arguments(parser):
     parser.add_argument("--warmup", type=int, default=10, help="untimed pairs first (default 10)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     parser.add_argument("--threads", type=int, default=1, help="cv2.setNumThreads (default 1: single-threaded)")
+    parser.add_argument("--profile", type=int, default=0, metavar="N", help="also run the sequence once under "
+                        "cProfile and print its N most expensive functions (own time, with their cumulative time) "
+                        "to stderr: where the milliseconds go, beyond the stages")
     parser.add_argument("--repeat", type=int, default=1, help="time the sequence this many times (fresh tracker "
                         "each) and report the fastest run: on a shared machine the other processes only ever slow a "
                         "run down (default 1)")
@@ -243,6 +246,8 @@ def run(args) -> int:
            "pairs_per_second_runs": [1000.0 / float(np.mean(r["totals"])) for r in runs],
            "pairs_per_cpu_second_best": 1000.0 / cpu_best,
            "load_average": [round(v, 2) for v in load0]}
+    if args.profile > 0:
+        out["profile"] = _profile(Tracker(calib, TrackerSettings()), pairs, args.frames, args.warmup, args.profile)
     if args.json:
         print(json.dumps(out))
     else:
@@ -260,6 +265,37 @@ def run(args) -> int:
               f"second{runs_txt}   (pose found in {100 * out['pose_rate']:.0f} % of pairs; load average "
               f"{load0[0]:.2f}: other processes share these cores)")
     return 0
+
+
+def _profile(tracker, pairs, frames: int, warmup: int, top: int) -> list:
+    """One pass under cProfile: the ``top`` functions by own time, printed to stderr and returned as
+    [{"function", "calls", "own_ms_per_pair", "cum_ms_per_pair"}] (profiling inflates the times; compare shares)."""
+    import cProfile
+    import pstats
+
+    for k in range(warmup):
+        left, right, _ = pairs[k % len(pairs)]
+        tracker.process(left, right, k / 30.0)
+    prof = cProfile.Profile()
+    prof.enable()
+    for k in range(warmup, warmup + frames):
+        left, right, _ = pairs[k % len(pairs)]
+        tracker.process(left, right, k / 30.0)
+    prof.disable()
+    st = pstats.Stats(prof)
+    rows = []
+    for (fn, line, name), (_, ncalls, own, cum, _) in st.stats.items():
+        where = name if fn == "~" else f"{fn.split('blender_handar/')[-1].split('site-packages/')[-1]}:{line}({name})"
+        rows.append({"function": where, "calls": int(ncalls), "own_ms_per_pair": 1000.0 * own / frames,
+                     "cum_ms_per_pair": 1000.0 * cum / frames})
+    rows.sort(key=lambda r: -r["own_ms_per_pair"])
+    rows = rows[:top]
+    print(f"cProfile, {frames} pairs: top {top} by own time (ms per pair, profiled)", file=sys.stderr)
+    print(f"{'own':>8} {'cum':>8} {'calls':>8}  function", file=sys.stderr)
+    for r in rows:
+        print(f"{r['own_ms_per_pair']:>8.3f} {r['cum_ms_per_pair']:>8.3f} {r['calls']:>8d}  {r['function']}",
+              file=sys.stderr)
+    return rows
 
 
 def _time_run(tracker, pairs, frames: int, warmup: int) -> dict:
