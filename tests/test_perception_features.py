@@ -276,7 +276,7 @@ def test_finger_along_the_border_is_not_the_arm():
 
 def test_silhouettes_subset_accuracy():
     """Every 10th real silhouette (973 masks) through HandDetector.hands_from_mask, as tools/bench_features.py
-    does. Achieved 93.2 % (all 9,724: 92.2 %, target 90 %; see tools/bench_features.py)."""
+    does. Achieved 93.2 % (all 9,724: 92.4 %, target 90 %; see tools/bench_features.py)."""
     sys.path.insert(0, str(ROOT / "tools"))
     import bench_features
     r = bench_features.eval_sil(step=10, montage=None)

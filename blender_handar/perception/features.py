@@ -64,11 +64,12 @@ FINGER_WIDTH_MAX = 0.55  # ... as measured on the hand's two narrowest separate 
 WIDTH_ROUND = 0.3    # a component w finger widths wide counts floor(w + 0.3) fingers (roots look wider)
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
-BLOCK_LEN = 1.1      # a block of touching fingers reaches at least this far beyond BLOCK_START
+BLOCK_LEN = 1.0      # a block of touching fingers reaches at least this far beyond BLOCK_START
 BLOCK_FAR = 3.8     # a block reaching farther than this from the palm centre is the hand beyond a forearm circle
 BLOCK_NEAR_ENTRY = 2.0  # ... when that circle lies this near the arm's entry (the forearm is widest near the camera)
 BLOCK_RELOCATE = 1.6  # ... the palm is then the widest point within this many r of the block's far end
 BLOCK_PALM_MIN = 0.4  # ... when it is at least this wide (x the forearm circle's radius)
+BLOCK_ELONG = 0.75   # ... and is at least this many times as long (beyond BLOCK_START) as it is wide
 BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate fingertip's distance
 WRIST_FINGERS = 3    # without an arm entry, this many clear fingers tell the wrist direction (opposite them)
 PALM_FROM_WRIST = 1.4  # the palm centre lies this far above the wrist (narrowest slice below the palm)
@@ -665,6 +666,10 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             mid = (bp >= lo) & (bp <= hi)
             width = float(mid.sum()) / max(hi - lo, 1.0)
             nb = min(max(round(width / (GROUP_WIDTH * r)), 1), 4)
+        else:
+            width = None
+        if width is not None and reach - BLOCK_START * r >= BLOCK_ELONG * width:
+            # (a part beyond the palm wider than it is long is the knuckles of a fist seen from the front)
             rbx, rby = bx - c[0], by - c[1]
             dcb = np.hypot(rbx, rby)
             i = int(np.argmax(dcb))
