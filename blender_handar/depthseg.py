@@ -337,9 +337,8 @@ class DepthSegmenter:
             return m
         n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         k = np.ones((3, 3), np.uint8)
-        for j in range(1, n):
-            if st[j, cv2.CC_STAT_AREA] < 0.02 * (full_size or m.size):
-                continue
+        big = np.flatnonzero(st[1:, cv2.CC_STAT_AREA] >= 0.02 * (full_size or m.size)) + 1
+        for j in (int(q) for q in big):
             bx, by, bw, bh = (int(q) for q in st[j, :4])  # the blob's box: all per-pixel work below on it only
             blob = lab[by:by + bh, bx:bx + bw] == j
             dqb = dq[by:by + bh, bx:bx + bw]
@@ -375,14 +374,15 @@ class DepthSegmenter:
             x1, y1 = min(m.shape[1], bx + bw + 5), min(m.shape[0], by + bh + 5)
             blob = lab[y0:y1, x0:x1] == j
             dqb = dq[y0:y1, x0:x1]
-            near_side = (blob & (dqb > t)).astype(np.uint8)
-            far_side = (blob & (dqb > 0) & (dqb <= t)).astype(np.uint8)
+            b8 = blob.view(np.uint8)                               # 0/1, for OpenCV's bitwise operations
+            near_side = (blob & (dqb > t)).view(np.uint8)
+            far_side = (blob & (dqb > 0) & (dqb <= t)).view(np.uint8)
             for _ in range(3):
-                grow_n = cv2.dilate(near_side, k) & blob & (far_side == 0)
-                grow_f = cv2.dilate(far_side, k) & blob & (near_side == 0)
+                grow_n = cv2.bitwise_and(cv2.dilate(near_side, k), b8) & (1 - far_side)
+                grow_f = cv2.bitwise_and(cv2.dilate(far_side, k), b8) & (1 - near_side)
                 near_side, far_side = near_side | grow_n, far_side | grow_f
-            cut = blob & ~((cv2.dilate(near_side, k) > 0) & (cv2.dilate(far_side, k) > 0))  # a seam between them
-            m[y0:y1, x0:x1][blob & ~cut] = 0
+            seam = cv2.bitwise_and(cv2.dilate(near_side, k), cv2.dilate(far_side, k))  # a seam between them
+            m[y0:y1, x0:x1][(b8 & seam) > 0] = 0
         return m
 
     @property
