@@ -274,6 +274,18 @@ def test_finger_along_the_border_is_not_the_arm():
     assert _arm_entry(m, 12.0, 0, 0, 60, 60)[1][0] >= 54
 
 
+def test_arm_through_a_corner():
+    """A forearm leaving through the bottom-left corner leaves a short run on each border (9 px, less than 0.7 r
+    each); the cut is the chord between their far ends (~12.7 px): the entry is found, at the corner."""
+    from blender_handar.perception.features import _arm_entry
+    m = np.zeros((60, 60), np.uint8)
+    cv2.line(m, (0, 59), (35, 24), 1, 9)
+    cv2.circle(m, (38, 20), 12, 1, -1)
+    assert m[59].sum() < 0.7 * 14 and m[:, 0].sum() < 0.7 * 14
+    run, pt = _arm_entry(m, 14.0, 0, 0, 60, 60)
+    assert run >= 12 and pt[0] < 10 and pt[1] > 50
+
+
 def test_silhouettes_subset_accuracy():
     """Every 10th real silhouette (973 masks) through HandDetector.hands_from_mask, as tools/bench_features.py
     does. Achieved 93.2 % (all 9,724: 92.4 %, target 90 %; see tools/bench_features.py)."""
