@@ -276,7 +276,8 @@ def test_finger_along_the_border_is_not_the_arm():
 
 def test_arm_through_a_corner():
     """A forearm leaving through the bottom-left corner leaves a short run on each border (9 px, less than 0.7 r
-    each); the cut is the chord between their far ends (~12.7 px): the entry is found, at the corner."""
+    each): the entry is still found, at the corner (by the chord between the runs' far ends, or by the longer
+    runs a few rows further in)."""
     from blender_handar.perception.features import _arm_entry
     m = np.zeros((60, 60), np.uint8)
     cv2.line(m, (0, 59), (35, 24), 1, 9)
