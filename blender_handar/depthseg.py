@@ -138,9 +138,11 @@ class DepthSegmenter:
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
         self.roi = True           # colour and gate on the gate's bounding box only (False: the whole frame, same masks)
-        # real-skin hand masks inside the gate (handmask.HandMasker: learnt skin model + hole filling); OFF (None:
-        # the per-frame near/far ratio alone) until measured not worse on the synthetic sessions
-        self.handmask = None
+        # real-skin hand masks inside the gate (handmask.HandMasker: the near/far ratio's mask, grown by the learnt
+        # skin model where it is full of holes; None: the near/far ratio alone)
+        from .handmask import HandMasker
+
+        self.handmask = HandMasker()
 
     def _half(self, img):
         """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms

@@ -1,30 +1,36 @@
 """Hand masks inside the depth gate on real skin (bpy-free).
 
 The depth-gated segmenter (:class:`~blender_handar.depthseg.DepthSegmenter`) learns per frame which chroma is
-near (the hands) and which is far (the room) from a few hundred pixels of a 1/4-resolution disparity map. Real skin
-spreads over more chroma than those pixels cover, and a skin-coloured room (a beige wall, the face behind the
-hand) puts the hand's own colours into the "far" histogram: the back-projected near/far ratio then leaves the hand
-full of holes. Inside the gate, though, colour has only one job left: telling the hand from the background the
-matcher smeared into the gate around it (and from near things that are not skin, a sleeve). :class:`HandMasker`
-does that job by fusing, in log-odds per chroma bin (one lookup table, one back-projection):
+near (the hands) and which is far (the room) from a few hundred pixels of a 1/4-resolution disparity map, and keeps
+the gated pixels whose colour is more often near than far. On renders that works; on real skin it leaves the hand
+full of holes: real skin spreads over more chroma than those pixels cover, and a skin-coloured room (a beige wall,
+the face or the forearm behind the hand) puts the hand's own colours into the "far" histogram.
 
-* hand vs local background: the near core's chroma histogram (smoothed, mixed with the generic skin model so that
-  colours the few near pixels missed are covered) against the ring of background right around the near region,
-  with the whole far region at a small weight (a far colour is not near, but depth already excludes the far room);
-* skin vs not skin: the detector's learnt skin model (:class:`~blender_handar.perception.skin.SkinModel`, generic
-  part, in the frame's grey-world-shifted chroma) — sleeves, shirts and a dark background drop out even when near;
+Inside the gate, colour has only two jobs left: telling the hand from the background that block matching smeared
+into the gate around it, and from near things that are not skin (a sleeve). :class:`HandMasker` keeps the
+segmenter's own near/far decision and ADDS the colours that
 
-then cleans the mask at the detector's work resolution on the gate's box only: a closing, enclosed holes filled
-(a palm's specular highlight or shadow is not a hole in the hand), specks removed.
+* the detector's learnt skin model (:class:`~blender_handar.perception.skin.SkinModel`, its generic part, read in
+  this frame's grey-world-shifted chroma as the detector does) calls skin, AND
+* are not more typical of the local background (the ring of pixels just outside the near region, plus a little of
+  the whole far region) than of the near core (smoothed histograms: the few near pixels do not cover every skin
+  chroma, so neighbouring bins count too).
+
+A skin-coloured wall or face far away stays out (not in the gate); a sleeve or a dark background inside the gate
+stays out (not skin); a skin-coloured wall right behind the fingers stays out (it is the ring's colour). All of it
+is one lookup table over chroma (rebuilt when the segmenter's histograms change, ~0.1 ms) and one back-projection.
+Then, at the detector's work resolution and on the gate's box only: a 3x3 closing and enclosed holes filled (a
+palm's highlight or shadow is not a hole in the hand), holes up to ``hole_frac`` of the mask's area.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .perception.skin import BINS, SkinModel, grey_shift
+from .perception.skin import MAX_SHIFT, SkinModel
 
-LOG_CLIP = 4.0        # each evidence term is clipped to +-this (natural log odds)
+LOG_CLIP = 4.0   # log-odds terms are clipped to +-this
+TB = 64          # table bins per chroma axis (4 levels each; the segmenter's histograms have 32)
 
 
 def _logit(p, eps: float = 1e-4):
@@ -33,132 +39,209 @@ def _logit(p, eps: float = 1e-4):
 
 
 class HandMasker:
-    """Hand mask inside a depth gate from a fused colour table (see the module docstring).
+    """Hand mask inside a depth gate (see the module docstring). Parameters (log odds, natural log):
 
-    ``skin_weight``: weight of the generic skin model's log odds; ``skin_ref``: the skin posterior counted as
-    neutral (the detector's seed threshold 60/255 ~ 0.24); ``generic_mix``: share of the generic skin likelihood
-    mixed into the per-frame near histogram; ``far_share``: share of the far region in the background likelihood
-    (the rest is the ring around the near region); ``bias``: log odds added (> 0 favours the hand inside the gate);
-    ``hole_frac``: enclosed holes up to this share of their blob's area are filled."""
+    ``skin_ref``: the skin posterior counted as neutral (the detector's seed threshold 60/255 ~ 0.24);
+    ``smooth``: Gaussian sigma, in the segmenter's 32-bin histogram bins, of the near/background histograms;
+    ``far_share``: share of the whole far region in the background likelihood (the rest: the ring around the
+    near region); ``bias``: added to the near-vs-background log odds of a colour before it may be added;
+    ``far_weight``: the ring's weight in the segmenter's own near/far ratio (DepthSegmenter.far_weight);
+    ``hole_frac``: enclosed holes up to this share of the mask's area are filled (0: none)."""
 
-    def __init__(self, skin_model: SkinModel | None = None, skin_weight: float = 1.0, skin_ref: float = 0.24,
-                 generic_mix: float = 0.0, far_share: float = 0.25, bias: float = 0.0, smooth: float = 1.5,
-                 hole_frac: float = 0.3, min_speck: int = 6, skin_cap: float = LOG_CLIP, fill: bool = True):
+    def __init__(self, skin_model: SkinModel | None = None, skin_ref: float = 0.05, smooth: float = 1.5,
+                 far_share: float = 0.25, bias: float = 0.0, far_weight: float = 3.0, hole_frac: float = 0.2,
+                 grow: int = 100, adaptive: bool = False, dark: float = 0.0,
+                 core: int = 0, core_veto: float = 2.0, shift: bool = True,
+                 trigger: float = 0.2):
         import cv2
 
-        sm = skin_model or SkinModel(image_weight=0.0)
+        self.adaptive = bool(adaptive)
+        self.skin_ref = float(skin_ref)
+        sm = skin_model or SkinModel(image_weight=0.6 if adaptive else 0.0)
+        self.skin_model = sm
         s, n = sm.generic_skin, sm.generic_non
+        k = s.shape[0] // TB
+        s = s.reshape(TB, k, TB, k).sum(axis=(1, 3))
+        n = n.reshape(TB, k, TB, k).sum(axis=(1, 3))
         post = sm.prior * s / (sm.prior * s + (1 - sm.prior) * n + 1e-12)
-        self._skin_lo = np.clip(skin_weight * (_logit(post) - _logit(skin_ref)), -LOG_CLIP, skin_cap
-                                ).astype(np.float32)   # shifted chroma, BINS x BINS
-        s = cv2.GaussianBlur(s.astype(np.float32), (0, 0), 1.0)
-        self._skin_like = (s / max(float(s.sum()), 1e-12)).astype(np.float32)
-        self.generic_mix = float(generic_mix)
+        lo = np.clip(_logit(post) - _logit(skin_ref), -LOG_CLIP, LOG_CLIP).astype(np.float32)
+        self.P = 8  # up to 8 table bins (32 chroma levels) of grey-world shift; the detector caps it at 10
+        self._skin_pad = cv2.copyMakeBorder(lo, self.P, self.P, self.P, self.P, cv2.BORDER_REPLICATE)
+        self.smooth = float(smooth)
         self.far_share = float(far_share)
         self.bias = float(bias)
-        self.smooth = float(smooth)
+        self.far_weight = float(far_weight)
         self.hole_frac = float(hole_frac)
-        self.min_speck = int(min_speck)
-        self.fill = bool(fill)
-        self.far_weight = 3.0   # the segmenter's ring weight in its own near/far ratio (DepthSegmenter.far_weight)
+        self.grow = int(grow)
+        self.dark = float(dark)
+        self.core = int(core)
+        self.shift = bool(shift)
+        self.trigger = float(trigger)
+        self.core_veto = float(core_veto)
         self._key = None
-        self._table = None
+        self._lut = None
         self.last_shift = (0.0, 0.0)
 
     # -- the colour table ----------------------------------------------------------------------------------------
-    @staticmethod
-    def _shifted(table: np.ndarray, dcr: float, dcb: float) -> np.ndarray:
-        """A table over SHIFTED chroma (cr - dcr, cb - dcb) read at raw chroma: translate by the shift in bins."""
+    def skin_table(self, dcr: float = 0.0, dcb: float = 0.0) -> np.ndarray:
+        """The skin model's log odds (TB x TB, raw Cr rows x Cb columns) for a frame whose grey-world shift is
+        (dcr, dcb): raw chroma c reads the model at c - shift."""
+        P = self.P
+        sr = int(np.clip(round(dcr * TB / 256.0), -P, P))
+        sb = int(np.clip(round(dcb * TB / 256.0), -P, P))
+        return self._skin_pad[P - sr:P - sr + TB, P - sb:P - sb + TB]
+
+    def image_skin_table(self, image, dcr: float, dcb: float) -> np.ndarray:
+        """The skin log odds as the detector computes them for this frame (its non-skin likelihood mixed with the
+        frame's own chroma histogram: a colour that fills the picture is less likely skin), from a 1/8 grid."""
         import cv2
 
-        if not dcr and not dcb:
-            return table
-        per_bin = 256.0 / table.shape[0]
-        M = np.float32([[1, 0, dcb / per_bin], [0, 1, dcr / per_bin]])  # rows = Cr, columns = Cb
-        return cv2.warpAffine(table, M, (table.shape[1], table.shape[0]), flags=cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_REPLICATE)
-
-    def _fine(self, h: np.ndarray) -> np.ndarray:
-        """A coarse (e.g. 32x32) normalised chroma histogram -> a smoothed BINS x BINS density."""
-        import cv2
-
-        f = cv2.resize(h.astype(np.float32), (BINS, BINS), interpolation=cv2.INTER_LINEAR)
-        if self.smooth > 0:
-            sig = self.smooth * BINS / h.shape[0]
-            f = cv2.GaussianBlur(f, (0, 0), sig)
-        return f / max(float(f.sum()), 1e-12)
+        sub = np.ascontiguousarray(image[::8, ::8])
+        ycc = cv2.cvtColor(sub, cv2.COLOR_BGR2YCrCb)
+        if dcr or dcb:
+            ycc = cv2.subtract(ycc, (0.0, dcr, dcb, 0.0))
+        t = self.skin_model.posterior_table(ycc.repeat(2, 0).repeat(2, 1)) / 255.0   # over shifted chroma
+        k = t.shape[0] // TB
+        t = t.reshape(TB, k, TB, k).mean(axis=(1, 3))
+        lo = np.clip(_logit(t) - _logit(self.skin_ref), -LOG_CLIP, LOG_CLIP).astype(np.float32)
+        P = self.P
+        pad = cv2.copyMakeBorder(lo, P, P, P, P, cv2.BORDER_REPLICATE)
+        sr = int(np.clip(round(dcr * TB / 256.0), -P, P))
+        sb = int(np.clip(round(dcb * TB / 256.0), -P, P))
+        return pad[P - sr:P - sr + TB, P - sb:P - sb + TB]
 
     def table(self, hist, image=None) -> np.ndarray:
-        """The fused log-odds table (BINS x BINS, raw Cr rows x Cb columns) for the segmenter's histograms
-        ``hist`` = [near core, far, ring] (coarse, normalised; the same list object between full passes) and the
-        frame (``image``: BGR, for the grey-world shift of the generic skin model). Cached per ``hist``."""
+        """The 0/255 lookup table (TB x TB float32, raw Cr rows x Cb columns) for the segmenter's histograms
+        ``hist`` = [near core, far, ring] (32x32, normalised) and the frame ``image`` (BGR: its grey-world shift).
+        Cached while ``hist`` is the same list of the same arrays."""
         import cv2
 
         if self._key is not None and self._key[0] is hist and all(a is b for a, b in zip(self._key[1], hist)):
-            return self._table
+            return self._lut
         dcr = dcb = 0.0
-        if image is not None:
-            sub = np.ascontiguousarray(image[::4, ::4])
-            dcr, dcb = grey_shift(cv2.cvtColor(sub, cv2.COLOR_BGR2YCrCb)[::1, ::1]) if sub.size else (0.0, 0.0)
+        if self.shift and image is not None and image.ndim == 3 and image.shape[2] == 3 and image.size:
+            dcr, dcb = frame_shift(image)
         self.last_shift = (dcr, dcb)
-        skin_lo = self._shifted(self._skin_lo, dcr, dcb)
-        skin_like = self._shifted(self._skin_like, dcr, dcb)
-        near, far, ring = (self._fine(h) for h in hist)
-        hand = (1 - self.generic_mix) * near + self.generic_mix * skin_like
-        bg = (1 - self.far_share) * ring + self.far_share * far
-        flat = 1.0 / (BINS * BINS)
-        lo = np.clip(np.log((hand + 1e-3 * flat) / (bg + 1e-3 * flat)), -LOG_CLIP, LOG_CLIP)
-        # added colours: skin by the learnt model AND not clearly the local background
-        add = np.minimum(skin_lo, lo + self.bias)
-        # the segmenter's own near/far ratio (what it used before this module: P(near) >= 0.5), kept as it is
-        h0, h1, h2 = hist
-        ratio = h0 / (h0 + h1 + self.far_weight * h2 + 1e-6)
-        base = cv2.resize(np.clip(_logit(ratio), -LOG_CLIP, LOG_CLIP).astype(np.float32), (BINS, BINS),
-                          interpolation=cv2.INTER_NEAREST)
-        self._table = np.maximum(base, add).astype(np.float32)
+        h0, h1, h2 = (np.asarray(h, np.float32) for h in hist)
+        # the segmenter's own decision: P(near | colour) >= 1/2 against the far region and (weighted) the ring
+        base = h0 >= h0 + h1 + self.far_weight * h2 + 1e-6 - h0  # h0 >= h1 + w h2  <=>  ratio >= 0.5
+        # near core against the local background, smoothed (neighbouring chroma bins count)
+        if self.smooth > 0:
+            h0, h1, h2 = (cv2.GaussianBlur(h, (0, 0), self.smooth, borderType=cv2.BORDER_CONSTANT)
+                          for h in (h0, h1, h2))
+        eps = 1e-3 / h0.size
+        bg = (1 - self.far_share) * h2 / max(float(h2.sum()), 1e-12) + self.far_share * h1 / max(float(h1.sum()), 1e-12)
+        lo = np.log((h0 / max(float(h0.sum()), 1e-12) + eps) / (bg + eps)) + self.bias
+        up = lambda a: cv2.resize(a.astype(np.float32), (TB, TB), interpolation=cv2.INTER_NEAREST)  # noqa: E731
+        if self.adaptive and image is not None:
+            skin = self.image_skin_table(image, dcr, dcb)
+        else:
+            skin = self.skin_table(dcr, dcb)
+        add = np.minimum(skin, up(lo)) > 0
+        # 255: the segmenter's own near colour; 128: a skin colour that may only grow from it
+        # 64: not skin by the model, but not clearly anything else either: kept only in the depth core (below)
+        self._lut = np.where(up(base.astype(np.float32)) > 0, 255.0,
+                             np.where(add, 128.0, np.where(skin > -self.core_veto, 64.0, 0.0))).astype(np.float32)
         self._key = (hist, tuple(hist))
-        return self._table
+        return self._lut
 
     # -- the mask ------------------------------------------------------------------------------------------------
     def mask(self, small: np.ndarray, gate: np.ndarray, hist, image=None) -> np.ndarray:
         """0/255 hand mask of ``small`` (BGR at work resolution, e.g. the gate's box) inside ``gate`` (non-zero =
-        within reach)."""
+        within reach); ``hist``/``image`` as for :meth:`table`."""
         import cv2
 
-        t = self.table(hist, image)
-        lut = np.clip(128.0 + 16.0 * t, 0, 255).astype(np.float32)
+        lut = self.table(hist, image)
         ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
         bp = cv2.calcBackProject([ycc], [1, 2], lut, [0, 256, 0, 256], 1)
-        m = ((bp > 128) & (gate > 0)).astype(np.uint8)
-        y = ycc[..., 0]
-        m[(y < 20)] = 0
+        g = gate if gate.dtype == np.uint8 else gate.astype(np.uint8)
+        inside = cv2.compare(g, 0, cv2.CMP_GT)
+        m = cv2.bitwise_and(cv2.compare(bp, 200, cv2.CMP_GT), inside)
+        k3 = np.ones((3, 3), np.uint8)
+        base = m
+        if self.grow > 0:  # skin colours join the mask where they touch it (geodesically, up to `grow` px)
+            may = cv2.bitwise_and(cv2.compare(bp, 100, cv2.CMP_GT), inside)
+            if self.dark > 0 and m.any():  # not much darker than the hand itself (the background between fingers)
+                y = ycc[..., 0]
+                ymed = _median_u8(y[m > 0])
+                may = cv2.bitwise_or(cv2.bitwise_and(may, cv2.compare(y, self.dark * ymed, cv2.CMP_GE)), m)
+            for _ in range(self.grow):
+                m2 = cv2.bitwise_and(cv2.dilate(m, k3), may)
+                if np.array_equal(m2, m):
+                    break
+                m = m2
+        if self.trigger > 0 and np.count_nonzero(m) < (1.0 + self.trigger) * np.count_nonzero(base):
+            # the colours added nothing much: the segmenter's own mask was whole (renders, a hand unlike its
+            # background); keep it exactly, so that thin gaps (between fingers, between touching hands) stay open
+            return cv2.morphologyEx(base, cv2.MORPH_CLOSE, k3)
+        if self.core > 0:  # deep inside the depth gate (beyond block matching's fattening) depth alone decides
+            r = int(self.core)
+            core = cv2.erode(inside, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+            m = cv2.bitwise_or(m, cv2.bitwise_and(core, cv2.compare(bp, 32, cv2.CMP_GT)))
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-        return clean(m, self.hole_frac if self.fill else 0.0, self.min_speck) * 255
+        return fill_holes(m, self.hole_frac) if self.hole_frac > 0 else m
 
 
-def clean(m01: np.ndarray, hole_frac: float = 0.3, min_speck: int = 6) -> np.ndarray:
-    """Fill enclosed holes up to ``hole_frac`` of the area of the blob around them; drop blobs under
-    ``min_speck`` pixels. 0/1 in, 0/1 out."""
+def _median_u8(v: np.ndarray) -> float:
+    """np.median of a uint8 vector from its 256-bin histogram (the mean of the two middle values when even)."""
+    cum = np.cumsum(np.bincount(v, minlength=256))
+    n = int(cum[-1])
+    lo = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
+    hi = int(np.searchsorted(cum, n // 2, side="right"))
+    return 0.5 * (lo + hi)
+
+
+def frame_shift(image: np.ndarray) -> tuple[float, float]:
+    """The grey-world chroma shift (dCr, dCb) of a BGR frame as :func:`perception.skin.grey_shift` measures it
+    (median chroma of the pixels neither dark nor blown out, capped at MAX_SHIFT), on a 1/16 grid (~1200 pixels
+    at 640x480, ~20 us)."""
     import cv2
 
-    if not m01.any():
-        return m01
-    inv = (m01 == 0).astype(np.uint8)
-    n, lab, st, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
-    if n > 2:
-        H, W = m01.shape
-        x, y, w, h, a = (st[:, i] for i in range(5))
-        border = (x == 0) | (y == 0) | (x + w == W) | (y + h == H)
-        # the blob around a hole: approximate by the skin pixels in the hole's box grown by its size
-        total = int(m01.sum())
-        fill = ~border & (a <= hole_frac * total)
-        fill[0] = False
-        if fill.any():
-            m01 = m01 | fill[lab].astype(np.uint8)
-    if min_speck > 0:
-        n, lab, st, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
-        if n > 2:
-            keep = st[:, cv2.CC_STAT_AREA] >= min_speck
-            keep[0] = False
-            m01 = keep[lab].astype(np.uint8)
-    return m01
+    ycc = cv2.cvtColor(np.ascontiguousarray(image[::16, ::16]), cv2.COLOR_BGR2YCrCb).reshape(-1, 3)
+    keep = (ycc[:, 0] > 40) & (ycc[:, 0] < 245)
+    if keep.sum() < 16:
+        return 0.0, 0.0
+    c = ycc[keep]
+    cr, cb = (_median_u8(c[:, i]) - 128.0 for i in (1, 2))
+    return float(np.clip(cr, -MAX_SHIFT, MAX_SHIFT)), float(np.clip(cb, -MAX_SHIFT, MAX_SHIFT))
+
+
+def _holes(m: np.ndarray) -> np.ndarray:
+    """bool: the background pixels of ``m`` that the mask encloses (not 4-connected to the border)."""
+    import cv2
+
+    H, W = m.shape
+    ff = np.zeros((H + 2, W + 2), np.uint8)  # padded: the border row/column is outside, connected all round
+    ff[1:-1, 1:-1] = m > 0
+    cv2.floodFill(ff, np.zeros((H + 4, W + 4), np.uint8), (0, 0), 2, flags=4)
+    return ff[1:-1, 1:-1] == 0
+
+
+def hole_area(m: np.ndarray) -> int:
+    """Pixels of the holes that the mask ``m`` encloses."""
+    return int(np.count_nonzero(_holes(m))) if m.shape[0] >= 3 and m.shape[1] >= 3 else 0
+
+
+def fill_holes(m: np.ndarray, max_frac: float = 0.3) -> np.ndarray:
+    """Fill the background regions of a 0/255 mask that the mask encloses (not reachable from the border, 4-connected)
+    and that are at most ``max_frac`` of the mask's area each."""
+    import cv2
+
+    H, W = m.shape
+    if H < 3 or W < 3:
+        return m
+    holes = _holes(m)
+    n_h = int(np.count_nonzero(holes))
+    if n_h == 0:
+        return m
+    limit = max_frac * float(np.count_nonzero(m))
+    out = m.copy()
+    if n_h <= limit:  # all holes together are small enough: each one is
+        out[holes] = 255
+        return out
+    n, lab, st, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
+    small = st[:, cv2.CC_STAT_AREA] <= limit
+    small[0] = False
+    if small.any():
+        out[small[lab]] = 255
+    return out
