@@ -192,6 +192,38 @@ def test_skin_model_adapts_to_a_person():
     assert model.person is None
 
 
+def test_rare_background_colour_is_not_skin():
+    """A saturated pink the training photos rarely showed as background (a shirt, a poster) had a non-skin likelihood
+    near 0 and came out as skin (posterior 219 of 255 without the flat share NONSKIN_FLOOR); now it is well below
+    skin, which stays high."""
+    from blender_handar.perception import skin
+    img = np.full((60, 60, 3), 128, np.uint8)  # grey: no grey-world shift
+    img[:20, :20] = (180, 150, 255)  # pink (B, G, R)
+    img[30:50, :20] = SKIN_BGR
+    p = SkinModel(model=skin.load_model(), image_weight=0.0).probability(img)
+    assert skin.NONSKIN_FLOOR > 0
+    assert p[:20, :20].mean() < 0.5 * p[30:50, :20].mean() and p[30:50, :20].mean() > 200
+
+
+def test_relearning_recovers_the_fingers_and_not_the_wall():
+    """Per-image re-learning: from a seed on part of the hand (the palm and arm the first look found, the fingers
+    lost), the hand's own (Y, Cr, Cb) histogram against the rest of the picture grows the seed over the whole hand
+    and not into a wall whose chroma is close to the hand's but whose brightness is not."""
+    from blender_handar.perception.skin import shifted_ycc
+    img = np.full((120, 160, 3), (150, 175, 205), np.uint8)  # beige wall, close to skin in chroma
+    m = draw_hand(np.zeros((120, 160), np.uint8), 3, cx=80, cy=75, R=14, arm=True)
+    shade = np.random.default_rng(0).uniform(0.7, 0.95, (120, 160, 1))  # shaded skin
+    hand = np.clip(np.array((95, 120, 185), np.float32)[None, None, :] * shade, 0, 255).astype(np.uint8)
+    img[m > 0] = hand[m > 0]
+    seed = np.zeros_like(m)
+    seed[62:] = (m[62:] > 0)  # the first look found the palm and the arm, not the fingers
+    det = HandDetector()
+    grown = det._relearn(shifted_ycc(img), seed, 2)
+    fingers, wall = (m > 0) & (seed == 0), cv2.dilate(m, np.ones((5, 5), np.uint8)) == 0
+    assert grown[fingers].mean() > 0.8
+    assert grown[wall].mean() < 0.01
+
+
 # --- accuracy on real data (numbers measured by tools/bench_perception.py; thresholds = achieved levels) -------
 
 def _bench():
@@ -203,8 +235,8 @@ def _bench():
 def test_real_photos_accuracy_and_no_faces():
     r = _bench().eval_real()
     # achieved levels (targets 0.90 / 0.95; the gap is reported in the README (Hand perception))
-    assert r["count_acc"] >= 0.79, r["count_acc"]
-    assert r["posture_acc"] >= 0.83, r["posture_acc"]
+    assert r["count_acc"] >= 0.87, r["count_acc"]
+    assert r["posture_acc"] >= 0.91, r["posture_acc"]
     assert r["largest_ok"] >= 21
     # one hand per photo: any other reported hand (a face, a neck, a sofa) is a false hand
     assert r["fp"] == 0 and r["face_fp"] == 0

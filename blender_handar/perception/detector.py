@@ -21,6 +21,11 @@ from .skin import SkinModel, shifted_ycc, to_bgr8
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
 FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this, for hand-SHAPED blobs only
 FINGER_BRIDGE = 1.0   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
+RELEARN = 2       # passes of per-image colour re-learning from an unsure first look's hands (0: off)
+RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
+RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look's pixels and grow by <= [1] x
+RELEARN_MOVE = 1.0  # x palm radius: how far a re-learnt palm centre may lie from the first look's
+RELEARN_Y = 5     # luminance bits dropped for the re-learnt (Y, Cr, Cb) histograms (8 levels of Y; Cr, Cb >> 3)
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
 
 
@@ -179,7 +184,42 @@ class HandDetector:
         return strong[lab].astype(np.uint8)
 
     def _candidate_mask(self, p: np.ndarray, faces: list, threshold: int | None = None) -> np.ndarray:
-        m = self._mask_from_prob(p, threshold)
+        return self._split_mask(self._mask_from_prob(p, threshold), faces)
+
+    def _relearn(self, ycc: np.ndarray, seed: np.ndarray, passes: int) -> np.ndarray:
+        """HandyAR-style re-learning within one picture: a (Y, Cr, Cb) histogram of the found hand (``seed``, 0/1,
+        eroded) against one of everything away from it gives this picture's own hand / background posterior; the
+        pixels it calls hand and that connect to the seed are the new hand. The hand's own shading (luminance)
+        and exact tint separate it from a wall of a similar colour that the generic chroma model cannot tell apart,
+        and a dull or shaded part of the hand that fell under the generic threshold comes back."""
+        sh = int(RELEARN_Y)
+        ny = 256 >> sh
+        idx = ((ycc[..., 0] >> sh).astype(np.int32) << 10) | ((ycc[..., 1] >> 3).astype(np.int32) << 5) | \
+            (ycc[..., 2] >> 3).astype(np.int32)
+        k3 = np.ones((3, 3), np.uint8)
+        y = ycc[..., 0]
+        valid = (y > 20) & (y < 250)
+        m = seed
+        for _ in range(passes):
+            core = cv2.erode(m, k3)
+            if int(core.sum()) < 20:
+                core = m
+            away = cv2.dilate(m, np.ones((7, 7), np.uint8)) == 0
+            f = np.bincount(idx[(core > 0) & valid], minlength=ny * 1024).astype(np.float32)
+            b = np.bincount(idx[away & valid], minlength=ny * 1024).astype(np.float32)
+            q = (f + 0.5) / (f + b + 1.0)
+            pq = cv2.GaussianBlur((q[idx] * 255).astype(np.uint8), (5, 5), 0)
+            nm = cv2.morphologyEx((pq >= 128).astype(np.uint8), cv2.MORPH_OPEN, k3)
+            n, lab = cv2.connectedComponents(nm, connectivity=8)
+            keep = np.zeros(n, bool)
+            keep[np.unique(lab[(m > 0) & (nm > 0)])] = True
+            keep[0] = False
+            m = keep[lab].astype(np.uint8)
+            if not m.any():
+                break
+        return m
+
+    def _split_mask(self, m: np.ndarray, faces: list) -> np.ndarray:
         if self.bridge_width:
             m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
         if self.finger_bridge:
@@ -313,6 +353,7 @@ class HandDetector:
         H, W = m01.shape
         self._last_scale = s
         n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+        self._last_lab = lab
         min_area = max(12, self.min_area_frac * H * W)
         cands = []
         self.last_candidates = []
@@ -340,6 +381,7 @@ class HandDetector:
                 hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H))
             if hand is None:
                 continue
+            hand.details["blob"] = int(j)
             hand.details.update(self._context(hand, lab, j, m01))
             score, why = self._score(hand, (W, H), faces_small, trusted)
             hand.score = score
@@ -393,7 +435,7 @@ class HandDetector:
             # (a dull or greyish hand, a picture whose grey point is pulled by a coloured wall); look again at a
             # lower threshold but accept only a blob whose SHAPE says hand (fingers, a confident posture, a clean
             # score), and when it replaces the first look's blob it must contain it
-            cand = self.last_candidates
+            cand, lab1 = self.last_candidates, self._last_lab
             m2 = self._candidate_mask(p, faces, int(self.threshold * self.fallback_ratio))
             more = [hd for hd in self._hands_from_small_mask(m2, s, faces, (w, h))
                     if hd.extended_fingers >= 1 and hd.confidence >= 0.5 and hd.score >= 0.6][:1]
@@ -405,7 +447,9 @@ class HandDetector:
             if more:
                 hands = more
             else:
-                self.last_candidates = cand
+                self.last_candidates, self._last_lab = cand, lab1
+        if RELEARN and hands and min(hd.confidence for hd in hands) < RELEARN_BELOW:
+            hands = self._relearn_hands(hands, s, faces, (w, h))
         if self.adapt and self.two_pass and not self._palm_learnt and hands and hands[0].confidence >= 0.5:
             # no palm seen yet (a single image, or the first frame): re-learn the skin colour from the best hand's
             # palm disc and segment again (HandyAR's re-learning, within one picture)
@@ -422,6 +466,37 @@ class HandDetector:
         if self.adapt and hands:
             self._learn_from_palm(small, hands[0], s)
         self._frame += 1
+        return hands
+
+    def _relearn_hands(self, hands: list, s: float, faces: list, full_wh) -> list:
+        lab = self._last_lab
+        seed = np.zeros(lab.shape, np.uint8)
+        for hd in hands:
+            j = hd.details.get("blob")
+            if j is not None:
+                seed[lab == j] = 1
+        if not seed.any():
+            return hands
+        cand = self.last_candidates
+        m = self._split_mask(self._relearn(self._ycc, seed, int(RELEARN)), faces)
+        hands2 = self._hands_from_small_mask(m, s, faces, full_wh)
+        ok = bool(hands2)
+        if ok and RELEARN_AREA:
+            # the re-learnt hands must stay the same hands: most of the first look's hand pixels kept (not broken
+            # into pieces) and not grown into a wall or a piece of furniture of the hand's colour
+            lab2 = self._last_lab
+            new = np.zeros(lab2.shape, bool)
+            for hd in hands2:
+                new |= lab2 == hd.details.get("blob", -1)
+            a0, a1 = float(seed.sum()), float(new.sum())
+            kept = float(np.count_nonzero(new & (seed > 0))) / max(1.0, a0)
+            ok = kept >= RELEARN_AREA[0] and a1 <= RELEARN_AREA[1] * a0
+            # ... and stay where they were: every palm within a palm radius of a first-look palm
+            ok = ok and all(any(math.hypot(h2.palm_center[0] - h1.palm_center[0], h2.palm_center[1] - h1.palm_center[1])
+                                <= RELEARN_MOVE * max(h1.palm_radius, h2.palm_radius) for h1 in hands) for h2 in hands2)
+        if ok:
+            return hands2
+        self.last_candidates, self._last_lab = cand, lab
         return hands
 
     def _learn_from_palm(self, small: np.ndarray, hand: Hand, s: float) -> None:

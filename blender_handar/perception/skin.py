@@ -26,6 +26,8 @@ MAX_SHIFT = 10.0
 MAX_ODDS_DROP = 8.0
 NEUTRAL = 0     # > 0: only pixels with |Cr-128|+|Cb-128| below this vote for the grey-world shift
 DOMINANT = 0.25  # share of the picture within +-8 chroma levels above which a colour is "the wall"
+NONSKIN_FLOOR = 0.2  # share of a flat distribution mixed into the non-skin likelihood: a colour the training photos
+# never showed as background (a green sleeve, a blue shirt) is not thereby skin
 DATA_DIR = os.path.join(os.path.dirname(__file__), "data")
 MODEL_PATH = os.path.join(DATA_DIR, "skin_hist.npz")
 
@@ -112,6 +114,9 @@ class SkinModel:
     def __init__(self, model_path: str = MODEL_PATH, prior: float = 0.12, image_weight: float = 0.6,
                  person_weight: float = 0.6, forget: float = 0.3, model: tuple | None = None):
         self.generic_skin, self.generic_non = model if model is not None else load_model(model_path)
+        if NONSKIN_FLOOR > 0:
+            n = self.generic_non
+            self.generic_non = ((1 - NONSKIN_FLOOR) * n / n.sum() + NONSKIN_FLOOR / n.size).astype(np.float32)
         self.prior = prior
         self.image_weight = image_weight
         self.person_weight = person_weight
