@@ -29,8 +29,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from blender_handar.evaluation import evaluate, gt_anchor  # noqa: E402  (shared with handar demo)
-from blender_handar.pose import matrix_from_quat, quat_from_matrix, rotation_angle_deg  # noqa: E402
+from blender_handar.evaluation import evaluate, fully_visible, gt_anchor  # noqa: E402  (shared with handar demo)
+from blender_handar.pose import angle_deg, matrix_from_quat, quat_from_matrix, rotation_angle_deg  # noqa: E402
 
 
 class GTMaskDetector:
@@ -147,6 +147,30 @@ def lag_ms(gt, rows, fps):
     return {"filtered": 1000.0 * num / den, "raw": 0.0, "mean_speed_m_s": float(np.mean(speed)) if speed else None}
 
 
+def per_frame(gt, rows):
+    """One line per frame (tracking mode): the ground-truth anchor (open and fully visible?), the tracker's hands
+    (role id: posture/extended fingers/state), and the anchor's errors with the centre error in the TRUE palm frame
+    (x across the palm, y along it towards the fingers, z out of the palm); MISS marks an eligible frame without
+    a pose."""
+    out = []
+    for i, (g_row, res) in enumerate(zip(gt, rows)):
+        g = gt_anchor(g_row)
+        a = res.anchor
+        fv = fully_visible(g)
+        hands = ",".join(f"{h.role[0]}{h.id}:{h.posture}/{h.extended_fingers}/{h.state}" for h in res.hands) or "-"
+        line = f"{i:4d} eligible={int(fv)} hands={hands}"
+        pose = a.camera_from_palm if a is not None and a.state == "tracking" else None
+        if pose is not None and g is not None:
+            T, Tg = np.asarray(pose, float), np.asarray(g["camera_from_palm"], float)
+            d = Tg[:3, :3].T @ (T[:3, 3] - Tg[:3, 3]) * 1000
+            line += (f"  centre {np.linalg.norm(d):5.1f} mm (x {d[0]:+5.1f} y {d[1]:+5.1f} z {d[2]:+5.1f})"
+                     f"  normal {angle_deg(T[:3, 2], Tg[:3, 2]):4.1f}  rotation {rotation_angle_deg(T, Tg):5.1f} deg")
+        if fv and pose is None:
+            line += "  MISS"
+        out.append(line)
+    return out
+
+
 def fmt(s, key="median"):
     return "-" if s is None else f"{s[key]:.1f}"
 
@@ -158,6 +182,8 @@ def main(argv=None):
     ap.add_argument("--limit", type=int, help="at most this many frames per session")
     ap.add_argument("--gt-masks", action="store_true", help="segment with the ground-truth masks (isolates "
                     "stereo, pose and tracking from segmentation errors)")
+    ap.add_argument("--per-frame", action="store_true", help="also print one line per frame of tracking mode "
+                    "(anchor state, centre error across/along/out of the palm, MISS frames)")
     args = ap.parse_args(argv)
     report = []
     for folder in args.sessions:
@@ -175,6 +201,8 @@ def main(argv=None):
             preset = ses.header.get("synthetic", {}).get("preset")
             entry["preset"] = preset
             if mode == "tracking":
+                if args.per_frame:
+                    entry["per_frame"] = per_frame(gt, rows)
                 entry["jitter_filtered"] = jitter(rows, True)
                 entry["jitter_raw"] = jitter(rows, False)
                 if preset != "static":
@@ -216,6 +244,10 @@ def main(argv=None):
         ls = "-" if not lag else f"{lag['filtered']:.0f}"
         sp = "-" if not lag or lag.get("mean_speed_m_s") is None else f"{lag['mean_speed_m_s']:.2f}"
         print(f"| {Path(e['session']).name} | {e['preset']} | {js(jr)} | {js(jf)} | {ls} | {sp} |")
+    for e in report:
+        if e.get("per_frame"):
+            print(f"\n### Per frame, tracking: {e['session']}\n")
+            print("\n".join(e["per_frame"]))
     return 0
 
 
