@@ -274,6 +274,17 @@ def test_finger_along_the_border_is_not_the_arm():
     assert _arm_entry(m, 12.0, 0, 0, 60, 60)[1][0] >= 54
 
 
+def test_fingers_cut_off_by_an_occluder_still_count():
+    """The other hand's finger (0.6 R wide) lies across the finger roots: the four finger pieces beyond it are
+    separate from the hand; pieces within PIECE_GAP palm radii are bridged back, so five fingers count, each once."""
+    m = draw(5)
+    cv2.line(m, (200, 195), (440, 195), 0, 24)
+    assert cv2.connectedComponents((m > 0).astype(np.uint8))[0] - 1 == 5
+    hand = analyse_mask(m)
+    assert hand.extended_fingers == 5
+    assert len(hand.details["fingers"]) == 5, hand.details["fingers"]   # not stumps + pieces capped at five
+
+
 def test_arm_through_a_corner():
     """A forearm leaving through the bottom-left corner leaves a short run on each border (9 px, less than 0.7 r
     each): the entry is still found, at the corner (by the chord between the runs' far ends, or by the longer

@@ -81,6 +81,7 @@ ENTRY_DEPTH = 0.8    # ... and the hand covers most of that run's span this many
 ENTRY_GAP = 0.25     # ... counting runs split by gaps narrower than this many r as one
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.35}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
+PIECE_GAP = 0.7      # pieces of the mask this near the hand (r) belong to it (fingers cut off by an occluder)
 PALM_PART = 0.72     # with an arm entry: the parts at least this wide (x the widest, r) are palm candidates; the one
 #                      farthest from the entry is the palm
 SIDE_ANGLE = 90.0    # a lone finger pointing further than this from the hand axis (sideways or back) can only be
@@ -531,20 +532,34 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     if n > 2:
         # pieces cut off the hand (fingers behind the other hand's finger, a gap in the mask) that lie right next
         # to it and within finger reach of the palm belong to it
-        gp = max(1, int(round(0.35 * r)))
-        near = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * gp + 1, 2 * gp + 1)))
+        # (a piece is bridged to the hand by a band as wide as the piece, from its nearest point towards the palm
+        # centre, so that a finger cut by an occluder is one finger again)
+        gp = PIECE_GAP * r
+        dmain = None
         for j in range(1, n):
             if j == main or stats[j, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r:
                 continue
             if np.hypot(*(cents[j] - c)) > 3.5 * r:
                 continue
+            if dmain is None:
+                dmain = cv2.distanceTransform(1 - m, cv2.DIST_L2, 3)
             x_, y_, w_, h_, _a = stats[j]
             piece = lab[y_:y_ + h_, x_:x_ + w_] == j
-            if np.any(near[y_:y_ + h_, x_:x_ + w_][piece]):
-                m[y_:y_ + h_, x_:x_ + w_][piece] = 1
-                if pieces is None:
-                    pieces = np.zeros_like(m)
-                pieces[y_:y_ + h_, x_:x_ + w_][piece] = 1
+            dp = np.where(piece, dmain[y_:y_ + h_, x_:x_ + w_], np.inf)
+            q = int(np.argmin(dp))
+            d0 = float(dp.flat[q])
+            if d0 > gp:
+                continue
+            if pieces is None:
+                pieces = np.zeros_like(m)
+            pieces[y_:y_ + h_, x_:x_ + w_][piece] = 1
+            p0 = np.array([x_ + q % w_, y_ + q // w_], np.float64)
+            wpc = 2.0 * float(cv2.distanceTransform(np.pad(piece.astype(np.uint8), 1), cv2.DIST_L2, 3).max())
+            p1 = p0 + _unit(c - p0) * (d0 + 1.5)
+            cv2.line(pieces, (int(round(p0[0])), int(round(p0[1]))), (int(round(p1[0])), int(round(p1[1]))), 1,
+                     max(1, int(round(wpc))))
+        if pieces is not None:
+            m |= pieces
 
     # 2. body = the hand opened with a disc of OPEN_R r: single fingers vanish, the palm, the forearm and blocks
     # of fingers held together stay; the residual holds the fingers
