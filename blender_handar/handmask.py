@@ -51,8 +51,8 @@ class HandMasker:
     def __init__(self, skin_model: SkinModel | None = None, skin_ref: float = 0.05, smooth: float = 1.5,
                  far_share: float = 0.25, bias: float = 0.0, far_weight: float = 3.0, hole_frac: float = 0.2,
                  grow: int = 100, adaptive: bool = False, dark: float = 0.0,
-                 core: int = 0, core_veto: float = 2.0, shift: bool = True,
-                 trigger: float = 0.2):
+                 core: int = 7, core_veto: float = 2.0, shift: bool = True,
+                 trigger: float = 0.2, core_share: float = 0.3):
         import cv2
 
         self.adaptive = bool(adaptive)
@@ -77,6 +77,7 @@ class HandMasker:
         self.core = int(core)
         self.shift = bool(shift)
         self.trigger = float(trigger)
+        self.core_share = float(core_share)
         self.core_veto = float(core_veto)
         self._key = None
         self._lut = None
@@ -170,14 +171,21 @@ class HandMasker:
                 if np.array_equal(m2, m):
                     break
                 m = m2
-        if self.trigger > 0 and np.count_nonzero(m) < (1.0 + self.trigger) * np.count_nonzero(base):
+        core = None
+        if self.core > 0:  # deep inside the depth gate (beyond block matching's fattening): depth is reliable
+            r = int(self.core)
+            core = cv2.bitwise_and(cv2.erode(inside, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))),
+                                   cv2.compare(bp, 32, cv2.CMP_GT))  # ... unless the colour is clearly not skin
+        n_base, n_core = np.count_nonzero(base), (0 if core is None else np.count_nonzero(core))
+        colour_lost = n_core > 0 and n_base + np.count_nonzero(cv2.bitwise_and(m, core)) < self.core_share * n_core
+        if self.trigger > 0 and np.count_nonzero(m) < (1.0 + self.trigger) * n_base and not colour_lost:
             # the colours added nothing much: the segmenter's own mask was whole (renders, a hand unlike its
             # background); keep it exactly, so that thin gaps (between fingers, between touching hands) stay open
             return cv2.morphologyEx(base, cv2.MORPH_CLOSE, k3)
-        if self.core > 0:  # deep inside the depth gate (beyond block matching's fattening) depth alone decides
-            r = int(self.core)
-            core = cv2.erode(inside, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-            m = cv2.bitwise_or(m, cv2.bitwise_and(core, cv2.compare(bp, 32, cv2.CMP_GT)))
+        if colour_lost:
+            # colour finds (almost) nothing where depth sees a large near thing: a hand in front of a wall of its
+            # own colour. The depth core is the hand (its fattened rim, where background may be, is left out)
+            m = cv2.bitwise_or(m, core)
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         return fill_holes(m, self.hole_frac) if self.hole_frac > 0 else m
 
