@@ -28,6 +28,8 @@ class OneEuroParams:
     min_cutoff: float = 1.0   # Hz
     beta: float = 0.5         # per unit of speed (s/m for positions, s/rad for rotations)
     d_cutoff: float = 1.0     # Hz, for the speed estimate
+    speed_floor: float = 0.0  # speed (units/s) below which the cutoff stays at min_cutoff: the measurement noise
+    #                           of a still hand reads as a small speed that would otherwise open the filter
 
 
 class OneEuroFilter:
@@ -54,7 +56,7 @@ class OneEuroFilter:
         dx = (x - self.x) / dt
         a_d = _alpha(self.p.d_cutoff, dt)
         self.dx = a_d * dx + (1 - a_d) * self.dx
-        speed = float(np.linalg.norm(self.dx))
+        speed = max(0.0, float(np.linalg.norm(self.dx)) - self.p.speed_floor)
         a = _alpha(self.p.min_cutoff + self.p.beta * speed, dt)
         self.x = a * x + (1 - a) * self.x
         return self.x.copy()
@@ -96,7 +98,7 @@ class OneEuroQuaternion:
         self.raw = q
         a_d = _alpha(self.p.d_cutoff, dt)
         self.w = a_d * w + (1 - a_d) * self.w
-        a = _alpha(self.p.min_cutoff + self.p.beta * float(np.linalg.norm(self.w)), dt)
+        a = _alpha(self.p.min_cutoff + self.p.beta * max(0.0, float(np.linalg.norm(self.w)) - self.p.speed_floor), dt)
         self.q = slerp(self.q, q, a)
         return self.q.copy()
 

@@ -66,3 +66,25 @@ def test_posture_hysteresis_needs_consecutive_frames():
     h.reset()
     h.update("point", 0.9)
     assert [h.update("grab", 0.4) for _ in range(10)][-1] == "point"
+
+
+def test_speed_floor_keeps_a_still_rotation_smoother_and_still_follows_a_turn():
+    # measurement noise of a still hand reads as a small angular speed that opens the One Euro cutoff; below
+    # speed_floor the cutoff stays at min_cutoff
+    def run(floor, rates):
+        rng = np.random.default_rng(1)  # the same noise for both settings
+        f = OneEuroQuaternion(OneEuroParams(min_cutoff=0.25, beta=6.0, d_cutoff=0.5, speed_floor=floor))
+        out, truth = [], []
+        for i, w in enumerate(rates):
+            ang = np.radians(w) * i / 30.0
+            q_true = np.array([np.cos(ang / 2), 0.0, 0.0, np.sin(ang / 2)])
+            noise = np.radians(1.5) * rng.normal(size=3) / 2
+            q = quat_mul(q_true, np.array([1.0, *noise]) / np.linalg.norm([1.0, *noise]))
+            out.append(f(q, i / 30.0))
+            truth.append(q_true)
+        return np.degrees([quat_angle(a, b) for a, b in zip(out[60:], truth[60:])])
+
+    still = np.zeros(600)
+    assert np.sqrt(np.mean(run(0.12, still) ** 2)) < 0.85 * np.sqrt(np.mean(run(0.0, still) ** 2))
+    turn = np.full(240, 90.0)                                    # a 90 deg/s turn is followed
+    assert np.median(run(0.12, turn)) < 5.0
