@@ -304,4 +304,4 @@ def test_silhouettes_subset_accuracy():
     sys.path.insert(0, str(ROOT / "tools"))
     import bench_features
     r = bench_features.eval_sil(step=10, montage=None)
-    assert r["acc"] >= 0.925, r["acc"]
+    assert r["acc"] >= 0.93, r["acc"]

@@ -6,13 +6,15 @@ results are mapped back to the caller's pixels.
 Method (every length is in palm radii r, r = the largest inscribed circle from the distance transform):
 
 1. Palm circle (c, r) = the distance-transform maximum (image borders count as background, so a forearm that
-   enters through a border is no wider than it is); when the arm enters through a border, the wide part farthest
-   from that entry is the palm.
+   enters through a border is no wider than it is); when the arm enters through a border, the wide part (at least
+   ``PALM_PART`` r wide) farthest from that entry is the palm; without an entry (a sleeve cuts the arm) and with
+   two wide parts, the one nearest to the longest finger-like part. Pieces of the mask within ``PIECE_GAP`` r of
+   the hand and 3.5 r of c (fingers cut off by the other hand's finger) are bridged back to it.
 2. Body = the hand opened with a disc of radius ``OPEN_R`` r: single fingers (about 0.5 r wide) vanish, the palm,
    the forearm and blocks of fingers held together stay. Wrist direction w: towards the arm's entry on the image
    border (the widest run along a border, runs split by holes narrower than ``ENTRY_GAP`` r joined, at least
    0.7 r wide and covered by the hand ``ENTRY_DEPTH`` r further in, so that a finger lying along
-   the border is not the arm; ``SIDE_PRIOR`` weighs borders: arms come from below more often), else opposite the mean direction of
+   the border is not the arm; an arm leaving through a corner: the chord between its runs on the two borders; ``SIDE_PRIOR`` weighs borders: arms come from below more often), else opposite the mean direction of
    ``WRIST_FINGERS`` or more clear fingers (fingers point away from the wrist), else towards the largest part of the body
    outside the disc of ``RING`` r (the forearm), else down.
    Everything further than ``WRIST_CUT`` r along w is forearm.
@@ -27,7 +29,13 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    has separate pieces in bands at 35/55/75 % of its length (a V of spread fingers joined at the roots).
    (b) A block of touching fingers: when the body reaches more than ``BLOCK_START`` + ``BLOCK_LEN`` r from c along
    the finger direction (and at least ``BLOCK_VS_TIPS`` of the farthest separate fingertip's distance), the part
-   beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) (1-4).
+   beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) (1-4)
+   - unless it is wider than ``1 / BLOCK_ELONG`` times its length (a fist's knuckles seen from the front). A
+   block reaching beyond ``BLOCK_FAR`` r from a circle within ``BLOCK_NEAR_ENTRY`` r of the arm's entry means the
+   circle sits on a forearm wider than the hand: the hand is analysed again from the widest point near the
+   block's far end (kept when fingers stand out from there).
+   (c) A lone finger pointing more than ``SIDE_ANGLE`` degrees from the axis (only a thumb can) counts only when
+   its tip reaches ``SIDE_TIP_MIN`` r: a thumb lying across a fist sticks out sideways but stays near the palm.
    The total is at most 5.
 4. Thumb: the outermost tip when it stands apart from the others by more than 28 degrees (or a lone finger more
    than 55 degrees from the hand axis); handedness follows from the thumb's side, assuming the palm faces the
@@ -38,8 +46,9 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    narrower than ``PALM_WRIST_NARROW`` palm widths), the centre is moved along the axis to ``PALM_FROM_WRIST`` r
    above the wrist (by at most 0.8 r).
 
-Known limits: fingers hidden behind the other hand (pieces further than 0.35 r from the hand are dropped); a
-thumb held against the side of the palm is not counted; tightly cropped masks whose knuckles touch the top border
+Known limits: fingers hidden behind the other hand (pieces further than ``PIECE_GAP`` r from the hand are dropped,
+and HandDetector passes each blob alone, without such pieces); a thumb held against the side of the palm is not
+counted; half-curled ('relaxed') fingers that stick out of the silhouette count as extended; tightly cropped masks whose knuckles touch the top border
 can still take that border for the arm's entry when the real arm is cut off narrower.
 """
 
