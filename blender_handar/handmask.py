@@ -6,21 +6,34 @@ the gated pixels whose colour is more often near than far. On renders that works
 full of holes: real skin spreads over more chroma than those pixels cover, and a skin-coloured room (a beige wall,
 the face or the forearm behind the hand) puts the hand's own colours into the "far" histogram.
 
-Inside the gate, colour has only two jobs left: telling the hand from the background that block matching smeared
-into the gate around it, and from near things that are not skin (a sleeve). :class:`HandMasker` keeps the
-segmenter's own near/far decision and ADDS the colours that
+Inside the gate colour has only two jobs left: telling the hand from the background that block matching smeared
+into the gate around it, and from near things that are not skin (a sleeve). :class:`HandMasker`, per view, on the
+gate's box at the detector's work resolution:
 
-* the detector's learnt skin model (:class:`~blender_handar.perception.skin.SkinModel`, its generic part, read in
-  this frame's grey-world-shifted chroma as the detector does) calls skin, AND
-* are not more typical of the local background (the ring of pixels just outside the near region, plus a little of
-  the whole far region) than of the near core (smoothed histograms: the few near pixels do not cover every skin
-  chroma, so neighbouring bins count too).
+1. ``base`` = the segmenter's own mask (colours more often near than far), kept as it is;
+2. it GROWS geodesically (``grow`` steps of a 3x3 dilation; >= 50: without bound) into gated pixels whose colour (a) the detector's
+   learnt skin model (:class:`~blender_handar.perception.skin.SkinModel`, its generic part, read in this frame's
+   grey-world-shifted chroma as the detector does; posterior above ``skin_ref``) calls skin AND (b) is not more
+   typical of the local background (the ring just outside the near region, plus ``far_share`` of the whole far
+   region) than of the near core (histograms smoothed by ``smooth`` bins: a few hundred near pixels do not cover
+   every skin chroma, so neighbouring bins count);
+3. if colour finds (almost) nothing where depth sees a large near thing (``base``'s pixels plus the grown mask's
+   pixels inside the gate's core number less than ``core_share`` of the core = the gate eroded by ``core`` px, beyond the matcher's fattening) - a hand in
+   front of a wall or face of its own colour - the core is the hand (colours the skin model clearly rejects,
+   log odds below ``-core_veto``, excepted);
+4. only if 2-3 added at least ``trigger`` (20 %) to ``base`` - the ratio's mask was full of holes - is the result
+   used (closed 3x3, enclosed holes up to ``hole_frac`` of its area filled: a palm's highlight or shadow is not a
+   hole in the hand); otherwise ``base`` closed 3x3, bit for bit the masks before this module. Renders, whose hands
+   the ratio already finds whole, keep their thin gaps between fingers and between touching hands.
 
-A skin-coloured wall or face far away stays out (not in the gate); a sleeve or a dark background inside the gate
-stays out (not skin); a skin-coloured wall right behind the fingers stays out (it is the ring's colour). All of it
-is one lookup table over chroma (rebuilt when the segmenter's histograms change, ~0.1 ms) and one back-projection.
-Then, at the detector's work resolution and on the gate's box only: a 3x3 closing and enclosed holes filled (a
-palm's highlight or shadow is not a hole in the hand), holes up to ``hole_frac`` of the mask's area.
+A skin-coloured wall or face far away stays out (not in the gate); one right behind the hand stays out too (it is
+the ring's colour, and the core leaves the fattened rim out); a dark or non-skin background in the gate is not
+skin. The colour decisions are one 64x64 lookup table over (Cr, Cb), rebuilt when the segmenter's histograms change
+(~0.2 ms), and one back-projection per view. Measured (tools/bench_real_stereo.py, real photos as pseudo-stereo
+pairs): finger count 50.0 -> 70.8 %, hands found 20 -> 24/24 (with DepthSegmenter.pad_left 83.3 %, the single-image
+detector's rate); the synthetic sessions of tools/bench_tracking.py are unchanged (step 4 never fires there).
+Options measured and left off: ``adaptive`` (the detector's image-adaptive non-skin), ``dark`` (no growth into
+pixels darker than ``dark`` x the hand's median luma), ``shift=False``.
 """
 
 from __future__ import annotations
@@ -39,9 +52,10 @@ def _logit(p, eps: float = 1e-4):
 
 
 class HandMasker:
-    """Hand mask inside a depth gate (see the module docstring). Parameters (log odds, natural log):
+    """Hand mask inside a depth gate (see the module docstring for the steps and the parameters). Log odds are
+    natural logs.
 
-    ``skin_ref``: the skin posterior counted as neutral (the detector's seed threshold 60/255 ~ 0.24);
+    ``skin_ref``: the skin posterior (generic model) counted as neutral;
     ``smooth``: Gaussian sigma, in the segmenter's 32-bin histogram bins, of the near/background histograms;
     ``far_share``: share of the whole far region in the background likelihood (the rest: the ring around the
     near region); ``bias``: added to the near-vs-background log odds of a colour before it may be added;
@@ -160,23 +174,41 @@ class HandMasker:
         m = cv2.bitwise_and(cv2.compare(bp, 200, cv2.CMP_GT), inside)
         k3 = np.ones((3, 3), np.uint8)
         base = m
+        n_base = np.count_nonzero(base)
+        may = cv2.bitwise_and(cv2.compare(bp, 100, cv2.CMP_GT), inside)
+        n_may = np.count_nonzero(may)
+        if self.trigger > 0 and n_may < (1.0 + self.trigger) * n_base and \
+                n_base >= self.core_share * np.count_nonzero(inside):
+            # the ratio's mask is whole: no growth can reach the trigger, nor can colour have lost the core (a part
+            # of the gate). Exactly what the steps below would decide, at a fraction of the cost
+            return cv2.morphologyEx(base, cv2.MORPH_CLOSE, k3)
+        core = None
+        if self.core > 0:  # deep inside the depth gate (beyond block matching's fattening): depth is reliable
+            r = int(self.core)
+            disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+            core = cv2.bitwise_and(cv2.erode(inside, disc),
+                                   cv2.compare(bp, 32, cv2.CMP_GT))  # ... unless the colour is clearly not skin
+        n_core = 0 if core is None else np.count_nonzero(core)
+        if self.trigger > 0 and n_may < (1.0 + self.trigger) * n_base and n_base >= self.core_share * n_core:
+            return cv2.morphologyEx(base, cv2.MORPH_CLOSE, k3)
         if self.grow > 0:  # skin colours join the mask where they touch it (geodesically, up to `grow` px)
-            may = cv2.bitwise_and(cv2.compare(bp, 100, cv2.CMP_GT), inside)
             if self.dark > 0 and m.any():  # not much darker than the hand itself (the background between fingers)
                 y = ycc[..., 0]
                 ymed = _median_u8(y[m > 0])
                 may = cv2.bitwise_or(cv2.bitwise_and(may, cv2.compare(y, self.dark * ymed, cv2.CMP_GE)), m)
-            for _ in range(self.grow):
-                m2 = cv2.bitwise_and(cv2.dilate(m, k3), may)
-                if np.array_equal(m2, m):
-                    break
-                m = m2
-        core = None
-        if self.core > 0:  # deep inside the depth gate (beyond block matching's fattening): depth is reliable
-            r = int(self.core)
-            core = cv2.bitwise_and(cv2.erode(inside, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))),
-                                   cv2.compare(bp, 32, cv2.CMP_GT))  # ... unless the colour is clearly not skin
-        n_base, n_core = np.count_nonzero(base), (0 if core is None else np.count_nonzero(core))
+            if self.grow >= 50:  # unbounded: the 8-connected pieces of the allowed colours that hold base pixels
+                n, lab = cv2.connectedComponents(may, connectivity=8)
+                if n > 1:
+                    keep = np.zeros(n, np.uint8)
+                    keep[np.unique(lab[base > 0])] = 255
+                    keep[0] = 0
+                    m = keep[lab]
+            else:
+                for _ in range(self.grow):
+                    m2 = cv2.bitwise_and(cv2.dilate(m, k3), may)
+                    if np.array_equal(m2, m):
+                        break
+                    m = m2
         colour_lost = n_core > 0 and n_base + np.count_nonzero(cv2.bitwise_and(m, core)) < self.core_share * n_core
         if self.trigger > 0 and np.count_nonzero(m) < (1.0 + self.trigger) * n_base and not colour_lost:
             # the colours added nothing much: the segmenter's own mask was whole (renders, a hand unlike its
