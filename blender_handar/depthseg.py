@@ -124,7 +124,8 @@ class DepthSegmenter:
         # hands. OFF by default: on the synthetic sessions (tracking mode) it moves thumbs in the band into the
         # masks: static3 jitter 0.44/0.40 -> 0.95/0.83 mm/deg, demo7 normal 2.1 -> 3.1 deg, sample_scenes/demo
         # centre 4.5 -> 6.2 mm, static/demo about equal; (an earlier left-padding version also split the demo's
-        # hands wrongly: pose rate 93.9 -> 75.5 %). Worth it on real rooms (tools/bench_real_stereo.py).
+        # hands wrongly: pose rate 93.9 -> 75.5 %). On real appearance it helps: tools/bench_real_stereo.py count
+        # 70.8 -> 79.2 %, grab/point/open 75.0 -> 91.7 % (hands found 24/24 both).
         self.pad_left = False
         self.band_margin = 0      # band fill: only right pixels this far from the right view's left edge (8 and 16: no better)
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
