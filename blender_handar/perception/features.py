@@ -91,6 +91,8 @@ ENTRY_GAP = 0.25     # ... counting runs split by gaps narrower than this many r
 SIDE_PRIOR = {"bottom": 1.0, "side": 0.75, "top": 0.35}  # where arms enter the picture
 MIN_COMPONENT = 0.06  # protrusions smaller than this * r^2 are noise
 PIECE_GAP = 0.7      # pieces of the mask this near the hand (r) belong to it (fingers cut off by an occluder)
+PIECE_WIDTH_MAX = 0.7  # ... when finger-like: at most this wide (r), PIECE_ELONG times as long as wide, and
+PIECE_ELONG = 1.8    # ... pointing at the palm centre (long axis within 30 degrees of the radial direction)
 PALM_PART = 0.72     # with an arm entry: the parts at least this wide (x the widest, r) are palm candidates; the one
 #                      farthest from the entry is the palm
 SIDE_ANGLE = 90.0    # a lone finger pointing further than this from the hand axis (sideways or back) can only be
@@ -559,11 +561,21 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             d0 = float(dp.flat[q])
             if d0 > gp:
                 continue
+            wpc = 2.0 * float(cv2.distanceTransform(np.pad(piece.astype(np.uint8), 1), cv2.DIST_L2, 3).max())
+            # finger-like only: thin, elongated, its long axis pointing at the palm (a skin speck near the hand,
+            # a piece of the other hand, a cuff, are not)
+            pys, pxs = np.nonzero(piece)
+            (_, _), (rw, rh), ra = cv2.minAreaRect(np.column_stack([pxs, pys]).astype(np.float32))
+            long_, short_ = max(rw, rh), max(1.0, min(rw, rh))
+            axis = math.radians(ra if rw >= rh else ra + 90.0)
+            radial = _unit(cents[j] - c)
+            if wpc > PIECE_WIDTH_MAX * r or long_ < PIECE_ELONG * short_ \
+                    or abs(math.cos(axis) * radial[0] + math.sin(axis) * radial[1]) < math.cos(math.radians(30)):
+                continue
             if pieces is None:
                 pieces = np.zeros_like(m)
             pieces[y_:y_ + h_, x_:x_ + w_][piece] = 1
             p0 = np.array([x_ + q % w_, y_ + q // w_], np.float64)
-            wpc = 2.0 * float(cv2.distanceTransform(np.pad(piece.astype(np.uint8), 1), cv2.DIST_L2, 3).max())
             p1 = p0 + _unit(c - p0) * (d0 + 1.5)
             cv2.line(pieces, (int(round(p0[0])), int(round(p0[1]))), (int(round(p1[0])), int(round(p1[1]))), 1,
                      max(1, int(round(wpc))))
