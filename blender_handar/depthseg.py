@@ -118,16 +118,14 @@ class DepthSegmenter:
         self.d_max = f_low * rig.B / z_min
         self.num_disp = int(16 * math.ceil((self.d_max + 2) / 16.0))
         # StereoSGBM leaves its first minDisparity + numDisparities columns without a disparity (the left ~30 % of
-        # the picture at 160 px: a hand there is not near). ``pad_left``: that band is filled from the matcher run
-        # again on the left strip with the views swapped and mirrored (:meth:`_fill_left_band`, ~+55 % SGBM time;
-        # the rest of the map is unchanged); its disparities gate and colour the masks but do not split touching
-        # hands. OFF by default: on the synthetic sessions (tracking mode) it moves thumbs in the band into the
-        # masks: static3 jitter 0.44/0.40 -> 0.95/0.83 mm/deg, demo7 normal 2.1 -> 3.1 deg, sample_scenes/demo
-        # centre 4.5 -> 6.2 mm, static/demo about equal; (an earlier left-padding version also split the demo's
-        # hands wrongly: pose rate 93.9 -> 75.5 %). On real appearance it helps: tools/bench_real_stereo.py count
-        # 70.8 -> 79.2 %, grab/point/open 75.0 -> 91.7 % (hands found 24/24 both).
+        # the picture at 160 px: a hand there is not near). ``pad_left``: both views are padded on the left so that
+        # every column a hand can be matched in (x >= d_min: the right camera sees it) gets one; the padding's own
+        # matches are dropped (+25 % SGBM time). OFF by default for now: measured on the synthetic sessions
+        # (handmask off) it changes the depth split of touching hands (demo pose rate 93.9 -> 75.5 %) and the
+        # static jitter (0.81 -> 2.14 mm); with the split kept on the old columns demo is back at 93.9 % but the
+        # static jitter stays worse. See the SPEED report.
         self.pad_left = False
-        self.band_margin = 0      # band fill: only right pixels this far from the right view's left edge (8 and 16: no better)
+        self.pad = max(0, self.num_disp - int(math.floor(self.d_min)))
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
         self.memory = float(memory)
@@ -229,9 +227,14 @@ class DepthSegmenter:
         hl_, hr_ = self._half(left), self._half(right)
         ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
         gl, gr = cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY)
-        d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
-        if self.pad_left:
-            d = self._fill_left_band(d, gl, gr)
+        if self.pad_left and self.pad:
+            P = self.pad
+            d = self.sgbm.compute(cv2.copyMakeBorder(gl, 0, 0, P, 0, cv2.BORDER_REPLICATE),
+                                  cv2.copyMakeBorder(gr, 0, 0, P, 0, cv2.BORDER_REPLICATE))[:, P:]
+            d = d.astype(np.float32) / 16.0
+            d[d > np.arange(d.shape[1], dtype=np.float32)[None, :]] = -1.0  # matched into the padding: no match
+        else:
+            d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
         d -= self.rig.disparity_offset() / self.k
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
         if near.sum() < 0.002 * near.size:
@@ -269,8 +272,6 @@ class DepthSegmenter:
         near_r[ys[ok], xr[ok]] = 1
         # disparities of the near pixels in both views (for splitting touching hands at different depths)
         dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
-        if self.pad_left:
-            dq[:, :self.num_disp] = 0  # the filled band gates and colours the masks, it does not split hands
         dq_r = np.zeros_like(dq)
         dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
         # what the other views need, at input work resolution (also reused by the frames in between)
@@ -281,26 +282,6 @@ class DepthSegmenter:
                           cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
         self._cache = (ratio, cache)
         return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
-
-    def _fill_left_band(self, d, gl, gr):
-        """The left view's first numDisparities columns of ``d`` (raw low-res disparities) from the matcher run
-        with the views swapped and mirrored on the left strip (the right view as reference sees that part of the
-        scene): each right pixel's disparity moves to the left pixel it matches (x_l = x_r + d; the nearest wins
-        where two land on one pixel)."""
-        nd = self.num_disp
-        W = gl.shape[1]
-        S = min(W, 2 * nd + 16)
-        lf = np.ascontiguousarray(gr[:, :S][:, ::-1])
-        rf = np.ascontiguousarray(gl[:, :S][:, ::-1])
-        dr = self.sgbm.compute(lf, rf)[:, ::-1].astype(np.float32) / 16.0   # per right pixel x_r in [0, S)
-        ys, xr = np.nonzero(dr > 0)
-        dv = dr[ys, xr]
-        xl = np.round(xr + dv).astype(np.int32)
-        ok = (xl < nd) & (xr >= self.band_margin)
-        band = np.full((d.shape[0], nd), -1.0, np.float32)
-        np.maximum.at(band, (ys[ok], xl[ok]), dv[ok])
-        d[:, :nd] = band
-        return d
 
     def _extra(self) -> int:
         """Gate widening (work pixels) for the hands' motion over the reused pairs: the same on every pair, fresh
