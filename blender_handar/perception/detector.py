@@ -291,14 +291,15 @@ class HandDetector:
         if g is not None:
             bh = max(2, int(0.35 * h))
             band = g[max(0, y - bh):max(0, y), x:x + w]
-            med = float(np.median(g[::4, ::4])) if g.size else 128.0
+            med = self._gray_med
             out["dark_above"] = float(np.mean(band < 0.45 * med)) if band.size else 0.0
             # shading spread inside the blob: skin is shaded and textured, paint, paper and walls are flat
-            sel = (win == j)
-            vals = g[y0:y1, x0:x1][sel]
-            if vals.size > 20:
-                lo, hi = np.percentile(vals, [10, 90])
-                out["shade"] = float(hi - lo)
+            sel = (win == j).astype(np.uint8)
+            hist = cv2.calcHist([np.ascontiguousarray(g[y0:y1, x0:x1])], [0], sel, [256], [0, 256]).ravel()
+            n = float(hist.sum())
+            if n > 20:  # 10th-90th percentile from the blob's grey-level histogram
+                c = np.cumsum(hist)
+                out["shade"] = float(np.searchsorted(c, 0.9 * n) - np.searchsorted(c, 0.1 * n))
         return out
 
     def _score(self, hand: Hand, img_wh, face_boxes, trusted: bool = False) -> tuple[float, str]:
@@ -426,6 +427,7 @@ class HandDetector:
             return []
         p, small, s, faces = self.probability(bgr)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
+        self._gray_med = float(np.median(self._gray[::4, ::4])) if self._gray.size else 128.0
         m = self._candidate_mask(p, faces)
         t1 = time.perf_counter()
         hands = self._hands_from_small_mask(m, s, faces, (w, h))
