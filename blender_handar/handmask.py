@@ -186,7 +186,8 @@ class HandMasker:
         if self.core > 0:  # deep inside the depth gate (beyond block matching's fattening): depth is reliable
             r = int(self.core)
             disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-            core = cv2.bitwise_and(cv2.erode(inside, disc),
+            core = cv2.erode(inside, disc)
+            core = cv2.bitwise_and(core,
                                    cv2.compare(bp, 32, cv2.CMP_GT))  # ... unless the colour is clearly not skin
         n_core = 0 if core is None else np.count_nonzero(core)
         if self.trigger > 0 and n_may < (1.0 + self.trigger) * n_base and n_base >= self.core_share * n_core:

@@ -86,7 +86,12 @@ def test_wall_of_the_hands_own_colour_behind_stays_out(name):
     left, right, hand = _photo(name, same_colour_wall=True)
     m = _left_mask(left, right)
     far = ~cv2.dilate(hand.astype(np.uint8), np.ones((15, 15), np.uint8)).astype(bool)
-    assert m[far].mean() < 0.001                # colour cannot tell them apart; depth does
+    # the band just left of the hand (as wide as the hand/wall disparity difference, 68 px) is half-occluded: the
+    # right camera does not see it, block matching gives it the hand's disparity, and its colour is the hand's
+    # (dilate with the anchor at the kernel's left end: marks the pixels that have hand within 70 px to their right)
+    occluded = cv2.dilate(hand.astype(np.uint8), np.ones((1, 71), np.uint8), anchor=(0, 0)) > 0
+    assert m[far & ~occluded].mean() < 0.001    # colour cannot tell them apart; depth does
+    assert m[far].mean() < 0.01
     palm, _ = _regions(hand)
     assert m[palm].mean() > 0.95 and m[hand].mean() > 0.75   # the hand is still found (the depth core)
     assert _left_mask(left, right, handmask=False)[hand].mean() < 0.1   # the near/far ratio alone loses it

@@ -1,6 +1,7 @@
 """The stereo tracker on REAL hand appearance: pseudo-stereo pairs built from the 24 real photos.
 
     .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
+        [--pad-left] [--no-handmask]
 
 We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
 rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
@@ -12,8 +13,17 @@ What this measures: whether depth-gated segmentation, association and the palm p
 real rooms and real faces (the faces and walls stay at the far depth), not only on renders. What it does not:
 perspective between the views, real stereo noise, slanted palms (the synthetic sessions cover those).
 
+Known biases of the construction (read the numbers with them): the hand layer is grabCut's hand inside the
+labelled box, so the FOREARM outside the box is part of the far room - the skin colour right around the wrist is
+"far", harder than a real arm, which is as near as the hand; on a few photos grabCut's layer holds background
+inside the box (2_pic00057/61: parts of the door; 2_pic00189: the window) which then counts as "near".
+
 Printed: per photo the tracker's hand (nearest to the labelled box), its finger count and posture against the
-label, palm depth error and normal angle; then the totals, beside the single-image detector on the same photo.
+label, palm depth error and normal angle, the IoU of the depth-gated left mask with the hand layer (segmentation
+alone, before features); then the totals, beside the single-image detector on the same photo. ``--pad-left``: the
+depth segmenter's SGBM sees the left ~30 % of the picture too (DepthSegmenter.pad_left; off by default in the
+tracker); ``--no-handmask``: the depth-gated masks without blender_handar/handmask.py (the per-frame near/far
+colour ratio alone), for before/after.
 """
 
 from __future__ import annotations
@@ -61,13 +71,15 @@ def main(argv=None) -> int:
     ap.add_argument("--depth", type=float, default=0.45, help="hand layer depth, m (default 0.45)")
     ap.add_argument("--wall", type=float, default=3.0, help="room layer depth, m (default 3.0)")
     ap.add_argument("--sheet", help="write a contact sheet of the right views with the tracked hands")
+    ap.add_argument("--pad-left", action="store_true", help="DepthSegmenter.pad_left = True (SGBM on the left band)")
+    ap.add_argument("--no-handmask", action="store_true", help="depth-gated masks without handmask.py (before/after)")
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)
     K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
     calib = StereoCalibration.rectified_identity(K, B, (W, H))
     rows, tiles, tot = [], [], {"n": 0, "found": 0, "count": 0, "posture": 0, "n3": 0, "pose": 0, "n_open": 0,
                                  "det_count": 0, "false": 0}
-    dz, dn = [], []
+    dz, dn, ious = [], [], []
     for r in read_labels():
         full = cv2.imread(str(REAL / "images" / r["file"]))
         mask = cached_hand_mask(r["file"], full, r["box"])
@@ -78,7 +90,21 @@ def main(argv=None) -> int:
         box = (x0 * sx, y0 * sy, x1 * sx, y1 * sy)
         left, right = make_pair(img, mask, a.depth, a.wall)
         tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True, independent=True)
+        seg = tracker.segmenter
+        if seg is not None:
+            seg.pad_left = bool(a.pad_left)
+            if a.no_handmask:
+                seg.handmask = None
         res = tracker.process(left, right, 0.0)
+        iou = None
+        if seg is not None:  # the depth-gated left mask against the hand layer (a fresh pass: the same masks)
+            seg.hist = None
+            ms = seg.masks(left, right)
+            if ms is not None:
+                ml = cv2.resize(ms[0], (W, H), interpolation=cv2.INTER_NEAREST) > 0
+                g = mask > 127
+                iou = float((ml & g).sum()) / max(1.0, float((ml | g).sum()))
+                ious.append(iou)
         inside = [h for h in res.hands if box[0] <= h.palm_center_px[0] <= box[2] and box[1] <= h.palm_center_px[1] <= box[3]]
         h = inside[0] if inside else None
         det = [d for d in HandDetector().detect(img)
@@ -104,7 +130,8 @@ def main(argv=None) -> int:
             tot["pose"] += h is not None and h.camera_from_palm is not None
         rows.append([r["file"], r["count"], h.extended_fingers if h else "-", h.posture if h else "none",
                      f"{z_err:+.1f}" if z_err is not None else "-", f"{ang:.1f}" if ang is not None else "-",
-                     det[0].extended_fingers if det else "-", len(res.hands) - len(inside)])
+                     det[0].extended_fingers if det else "-", len(res.hands) - len(inside),
+                     f"{iou:.2f}" if iou is not None else "-"])
         if a.sheet:
             t = right.copy()
             for hh in res.hands:
@@ -116,9 +143,10 @@ def main(argv=None) -> int:
             tiles.append(cv2.resize(np.hstack([left, t]), (640, 240)))
     print("# Real photos as pseudo-stereo pairs (tools/bench_real_stereo.py)\n")
     print(f"hand layer at {a.depth:.2f} m (disparity {F * B / a.depth:.1f} px), room at {a.wall:.2f} m "
-          f"({F * B / a.wall:.1f} px); f {F:.0f} px, baseline {1000 * B:.0f} mm, {W}x{H}, tracker in independent mode\n")
+          f"({F * B / a.wall:.1f} px); f {F:.0f} px, baseline {1000 * B:.0f} mm, {W}x{H}, tracker in independent mode; "
+          f"pad_left {'on' if a.pad_left else 'off'}, handmask {'off' if a.no_handmask else 'on'}\n")
     print(table(["photo", "fingers", "tracker count", "tracker posture", "depth err mm", "normal err deg",
-                 "single-image count", "other hands"], rows))
+                 "single-image count", "other hands", "mask IoU"], rows))
     n = tot["n"]
     med = lambda v: f"{float(np.median(v)):.1f}" if v else "-"  # noqa: E731
     print()
@@ -130,6 +158,8 @@ def main(argv=None) -> int:
         ["open hands with a pose", f"{tot['pose']}/{tot['n_open']}"],
         ["palm depth error, median |mm|", med(dz)],
         ["palm normal error, median deg", med(dn)],
+        ["depth-gated mask IoU with the hand layer, mean / min",
+         f"{np.mean(ious):.3f} / {np.min(ious):.3f} ({len(ious)} masks)" if ious else "-"],
         ["other hands reported (false)", tot["false"]]]))
     if a.sheet and tiles:
         rows_img = [np.hstack(tiles[i:i + 2]) if i + 1 < len(tiles) else np.hstack([tiles[i], np.zeros_like(tiles[i])])
