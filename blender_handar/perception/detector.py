@@ -2,6 +2,13 @@
 
 Everything runs on a copy reduced to ``work_width`` pixels wide (LUT back-projection, morphology, distance
 transforms) and results are mapped back to the caller's resolution.
+
+When the first look is unsure (some hand's posture confidence below ``RELEARN_BELOW``), the picture's own colours
+are re-learnt from the hands found (HandyAR-style, within one image): a (Y, Cr, Cb) histogram of the hand blobs
+against everything away from them re-segments the hands (two passes), and the result replaces the first look only
+when it is still the same hands (>= 60 % of their pixels kept, at most 2.5x the area, every palm within a palm
+radius of a first-look palm). A confident first look is kept as it is (measured: re-learning every picture loses
+real photos whose thin fingers carry mixed colours at work resolution).
 """
 
 from __future__ import annotations

@@ -9,8 +9,10 @@ histograms over (Cr, Cb) of YCrCb (128x128 bins, i.e. 2 levels per bin).
 * S = generic learnt skin histogram (blended with a broad literature prior when it was trained), optionally mixed
   with a *person* histogram learnt from the detected face or from the palm disc of tracked hands (HandyAR-style
   re-learning, exponential forgetting across a sequence).
-* N = the bundled non-skin histogram mixed with *this image's* own colour histogram: colours that fill much of the
-  picture (walls, doors) are made less likely to be skin, colours that are skin-like and rare (the hand) stand out.
+* N = the bundled non-skin histogram (with a flat share ``NONSKIN_FLOOR``: a colour the training photos rarely
+  showed as background - a pink shirt, wood - is not thereby near-certain skin) mixed with *this image's* own
+  colour histogram: colours that fill much of the picture (walls, doors) are made less likely to be skin, colours
+  that are skin-like and rare (the hand) stand out.
 """
 
 from __future__ import annotations
