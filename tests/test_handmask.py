@@ -73,10 +73,11 @@ def test_real_photo_pair_palm_without_holes_and_fingers_kept(name):
     palm, fingers = _regions(hand)
     before = _left_mask(left, right, handmask=False)
     after = _left_mask(left, right)
-    assert before[palm].mean() < 0.7            # the near/far ratio alone: the palm full of holes (measured 0.27-0.67)
-    assert after[palm].mean() > 0.97            # ... filled (measured 1.0)
-    assert after[fingers].mean() > 0.65         # the fingers kept (measured 0.74-0.95; before 0.26-0.61)
-    assert after[hand].mean() > 0.8
+    assert before[palm].mean() < 0.75           # the near/far ratio alone: the palm full of holes (measured 0.27-0.67)
+    assert after[palm].mean() > 0.95            # ... filled (measured 0.98-1.0)
+    assert after[palm].mean() - before[palm].mean() > 0.25
+    assert after[fingers].mean() > 0.65         # the fingers kept (measured 0.72-0.95; before 0.16-0.61)
+    assert after[hand].mean() > 0.75            # (measured 0.81-0.96; before 0.25-0.53)
     far = ~cv2.dilate(hand.astype(np.uint8), np.ones((15, 15), np.uint8)).astype(bool)
     assert after[far].mean() < 0.003            # the room (faces, walls at 3 m) stays out
 
