@@ -1,7 +1,7 @@
 """The stereo tracker on REAL hand appearance: pseudo-stereo pairs built from the 24 real photos.
 
     .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
-        [--pad-left] [--no-handmask]
+        [--pad-left] [--no-handmask] [--arm-near]
 
 We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
 rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
@@ -17,6 +17,8 @@ Known biases of the construction (read the numbers with them): the hand layer is
 labelled box, so the FOREARM outside the box is part of the far room - the skin colour right around the wrist is
 "far", harder than a real arm, which is as near as the hand; on a few photos grabCut's layer holds background
 inside the box (2_pic00057/61: parts of the door; 2_pic00189: the window) which then counts as "near".
+``--arm-near`` puts the skin attached to the hand (the detector's skin segmentation, faces excluded) into the near
+layer too.
 
 Printed: per photo the tracker's hand (nearest to the labelled box), its finger count and posture against the
 label, palm depth error and normal angle, the IoU of the depth-gated left mask with the hand layer (segmentation
@@ -66,6 +68,22 @@ def make_pair(img, mask, z_hand: float, z_wall: float):
     return img, right
 
 
+def with_arm(img, hand):
+    """The hand layer plus the skin it is attached to outside it (the forearm, cut by the labelled box otherwise):
+    the detector's skin segmentation's components that touch the hand, faces excluded. A real forearm is as near as
+    the hand; the default construction leaves it in the far room."""
+    from blender_handar.perception.faces import detect_faces
+
+    skin = HandDetector().segment(img) > 0
+    faces = detect_faces(img)
+    n, lab = cv2.connectedComponents((skin | (hand > 127)).astype(np.uint8), connectivity=8)
+    ids = np.unique(lab[hand > 127])
+    arm = np.isin(lab, ids[ids > 0])
+    for (x, y, w, h) in faces:
+        arm[max(0, y - h // 3):y + h + h // 2, max(0, x - w // 3):x + w + w // 3] = False
+    return np.where(arm | (hand > 127), 255, 0).astype(np.uint8)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--depth", type=float, default=0.45, help="hand layer depth, m (default 0.45)")
@@ -73,6 +91,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sheet", help="write a contact sheet of the right views with the tracked hands")
     ap.add_argument("--pad-left", action="store_true", help="DepthSegmenter.pad_left = True (SGBM on the left band)")
     ap.add_argument("--no-handmask", action="store_true", help="depth-gated masks without handmask.py (before/after)")
+    ap.add_argument("--arm-near", action="store_true", help="the forearm (skin attached to the hand) in the near "
+                    "layer too, as in real life (default: only grabCut's hand inside the labelled box is near)")
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)
     K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
@@ -88,6 +108,8 @@ def main(argv=None) -> int:
         mask = cv2.resize(mask, (W, H), interpolation=cv2.INTER_NEAREST)
         x0, y0, x1, y1 = r["box"]
         box = (x0 * sx, y0 * sy, x1 * sx, y1 * sy)
+        if a.arm_near:
+            mask = with_arm(img, mask)
         left, right = make_pair(img, mask, a.depth, a.wall)
         tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True, independent=True)
         seg = tracker.segmenter
