@@ -1,7 +1,7 @@
 """The stereo tracker on REAL hand appearance: pseudo-stereo pairs built from the 24 real photos.
 
     .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
-        [--pad-left] [--no-handmask] [--arm-near]
+        [--pad-left] [--no-handmask] [--arm-near] [--jitter N]
 
 We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
 rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
@@ -84,6 +84,34 @@ def with_arm(img, hand):
     return np.where(arm | (hand > 127), 255, 0).astype(np.uint8)
 
 
+def noise_jitter(calib, left, right, a, n: int, warmup: int = 8) -> list:
+    """Track one still pair over ``n`` pairs with fresh sensor noise each (Gaussian, sigma 3 grey levels) in tracking
+    mode: [pairs with an anchor pose / pairs after warm-up, position RMS mm, palm-normal RMS deg]."""
+    tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True)
+    if tracker.segmenter is not None:
+        tracker.segmenter.pad_left = bool(a.pad_left)
+        if a.no_handmask:
+            tracker.segmenter.handmask = None
+    rng = np.random.default_rng(0)
+    P, N = [], []
+    for i in range(n):
+        nl = np.clip(left + rng.normal(0, 3, left.shape), 0, 255).astype(np.uint8)
+        nr = np.clip(right + rng.normal(0, 3, right.shape), 0, 255).astype(np.uint8)
+        an = tracker.process(nl, nr, i / 30.0).anchor
+        if i >= warmup and an is not None and an.camera_from_palm is not None:
+            T = np.asarray(an.camera_from_palm, float)
+            P.append(T[:3, 3])
+            N.append(T[:3, 2])
+    out = [f"{len(P)}/{max(0, n - warmup)}"]
+    if len(P) < 3:
+        return out + ["-", "-"]
+    P, N = np.array(P), np.array(N)
+    nm = N.mean(0) / np.linalg.norm(N.mean(0))
+    pos = 1000 * np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))
+    ang = np.degrees(np.sqrt(np.mean(np.arccos(np.clip(N @ nm, -1, 1)) ** 2)))
+    return out + [f"{pos:.2f}", f"{ang:.2f}"]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--depth", type=float, default=0.45, help="hand layer depth, m (default 0.45)")
@@ -91,12 +119,16 @@ def main(argv=None) -> int:
     ap.add_argument("--sheet", help="write a contact sheet of the right views with the tracked hands")
     ap.add_argument("--pad-left", action="store_true", help="DepthSegmenter.pad_left = True (SGBM on the left band)")
     ap.add_argument("--no-handmask", action="store_true", help="depth-gated masks without handmask.py (before/after)")
+    ap.add_argument("--jitter", type=int, default=0, metavar="N",
+                    help="also track each open (4-5 finger) photo over N pairs with sensor noise (sigma 3 grey "
+                         "levels) in tracking mode and report the anchor pose jitter (RMS, after 8 warm-up pairs)")
     ap.add_argument("--arm-near", action="store_true", help="the forearm (skin attached to the hand) in the near "
                     "layer too, as in real life (default: only grabCut's hand inside the labelled box is near)")
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)
     K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
     calib = StereoCalibration.rectified_identity(K, B, (W, H))
+    jit_rows = []
     rows, tiles, tot = [], [], {"n": 0, "found": 0, "count": 0, "posture": 0, "n3": 0, "pose": 0, "n_open": 0,
                                  "det_count": 0, "false": 0}
     dz, dn, ious = [], [], []
@@ -131,6 +163,8 @@ def main(argv=None) -> int:
         h = inside[0] if inside else None
         det = [d for d in HandDetector().detect(img)
                if box[0] <= d.palm_center[0] <= box[2] and box[1] <= d.palm_center[1] <= box[3]]
+        if a.jitter and r["count"] >= 4:
+            jit_rows.append([r["file"], *noise_jitter(calib, left, right, a, a.jitter)])
         want = POSTURE_OF_COUNT.get(r["count"])
         tot["n"] += 1
         tot["false"] += len(res.hands) - len(inside)
@@ -183,6 +217,9 @@ def main(argv=None) -> int:
         ["depth-gated mask IoU with the hand layer, mean / min",
          f"{np.mean(ious):.3f} / {np.min(ious):.3f} ({len(ious)} masks)" if ious else "-"],
         ["other hands reported (false)", tot["false"]]]))
+    if jit_rows:
+        print(f"\n## Anchor pose jitter, {a.jitter} noisy pairs of each open photo (tracking mode)\n")
+        print(table(["photo", "pairs with a pose", "position RMS mm", "normal RMS deg"], jit_rows))
     if a.sheet and tiles:
         rows_img = [np.hstack(tiles[i:i + 2]) if i + 1 < len(tiles) else np.hstack([tiles[i], np.zeros_like(tiles[i])])
                     for i in range(0, len(tiles), 2)]
