@@ -1,7 +1,7 @@
 """The stereo tracker on REAL hand appearance: pseudo-stereo pairs built from the 24 real photos.
 
     .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
-        [--pad-left] [--no-handmask] [--arm-near] [--jitter N]
+        [--pad-left] [--no-handmask] [--arm-near] [--jitter N] [--time]
 
 We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
 rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
@@ -122,13 +122,15 @@ def main(argv=None) -> int:
     ap.add_argument("--jitter", type=int, default=0, metavar="N",
                     help="also track each open (4-5 finger) photo over N pairs with sensor noise (sigma 3 grey "
                          "levels) in tracking mode and report the anchor pose jitter (RMS, after 8 warm-up pairs)")
+    ap.add_argument("--time", action="store_true", help="also time DepthSegmenter.masks() per pair with and without "
+                    "handmask.py (best of 5 per photo; the median over the photos)")
     ap.add_argument("--arm-near", action="store_true", help="the forearm (skin attached to the hand) in the near "
                     "layer too, as in real life (default: only grabCut's hand inside the labelled box is near)")
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)
     K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
     calib = StereoCalibration.rectified_identity(K, B, (W, H))
-    jit_rows = []
+    jit_rows, times = [], {}
     rows, tiles, tot = [], [], {"n": 0, "found": 0, "count": 0, "posture": 0, "n3": 0, "pose": 0, "n_open": 0,
                                  "det_count": 0, "false": 0}
     dz, dn, ious = [], [], []
@@ -163,6 +165,22 @@ def main(argv=None) -> int:
         h = inside[0] if inside else None
         det = [d for d in HandDetector().detect(img)
                if box[0] <= d.palm_center[0] <= box[2] and box[1] <= d.palm_center[1] <= box[3]]
+        if a.time and seg is not None:
+            import time
+
+            from blender_handar.handmask import HandMasker
+
+            kept = seg.handmask
+            for key, hm in (("on", kept or HandMasker()), ("off", None)):
+                seg.handmask = hm
+                best = 1e9
+                for _ in range(5):
+                    seg.hist = None
+                    t0 = time.perf_counter()
+                    seg.masks(left, right)
+                    best = min(best, time.perf_counter() - t0)
+                times.setdefault(key, []).append(1000 * best)
+            seg.handmask = kept
         if a.jitter and r["count"] >= 4:
             jit_rows.append([r["file"], *noise_jitter(calib, left, right, a, a.jitter)])
         want = POSTURE_OF_COUNT.get(r["count"])
@@ -217,6 +235,11 @@ def main(argv=None) -> int:
         ["depth-gated mask IoU with the hand layer, mean / min",
          f"{np.mean(ious):.3f} / {np.min(ious):.3f} ({len(ious)} masks)" if ious else "-"],
         ["other hands reported (false)", tot["false"]]]))
+    if times:
+        on, off = np.median(times["on"]), np.median(times["off"])
+        print(f"\nDepthSegmenter.masks() per pair, median over the photos (best of 5 each): {off:.2f} ms without "
+              f"handmask.py, {on:.2f} ms with it (+{on - off:.2f} ms; median of the per-photo differences "
+              f"{np.median(np.subtract(times['on'], times['off'])):+.2f} ms)")
     if jit_rows:
         print(f"\n## Anchor pose jitter, {a.jitter} noisy pairs of each open photo (tracking mode)\n")
         print(table(["photo", "pairs with a pose", "position RMS mm", "normal RMS deg"], jit_rows))
