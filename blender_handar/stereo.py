@@ -52,7 +52,11 @@ class StereoSettings:
     palm_faces_camera: bool = True
     dense_outline_px: float = 16.0  # outline disparity: working resolution in pixels across the palm radius
     outline_max_r: float = 0.0      # outline samples within this many palm radii of the palm centre (0: all)
-    outline_min_along: float | None = None # outline samples: fingers only, beyond this many radii (None: all)
+    outline_min_along: float | None = -1.5  # outline samples beyond this many radii along wrist->fingers from
+    #                                 the palm centre (None: all): the wrist bends, the forearm's outline is not
+    #                                 in the palm plane (e2e: static normal 2.4 -> 2.1 deg, rotation jitter 0.43
+    #                                 -> 0.34; held-out tilted static seed 41 rotation 1.6 -> 0.8, seed 23 4.0 ->
+    #                                 3.5 deg normal; demo/demo7/sample/static3 within 0.1 deg)
     outline_erode_px: int = 0       # matching mask: the outline minus this many working pixels (mixed pixels)
     outline_band: int = 2           # outline samples within this many working pixels of the contour
 

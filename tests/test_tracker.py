@@ -331,3 +331,25 @@ def test_anchor_reading_closed_keeps_a_consistent_pose_and_holds_an_inconsistent
     assert a5.state == a6.state == "tracking" and a6.camera_from_palm is not None
     assert np.linalg.norm(np.array(a6.camera_from_palm)[:3, 3] - np.array(res[4].anchor.camera_from_palm)[:3, 3]) < 0.003
     assert a7.state == "held"
+
+
+def test_palm_plane_leaves_out_the_outline_below_the_palm():
+    # the wrist bends: the outline beyond 1.5 palm radii towards the wrist (the forearm) does not take part in
+    # the palm plane by default; with outline_min_along=None it does
+    from blender_handar.stereo import StereoRig, dense_outline_disparity, _hand_axis, _pts
+
+    cal = ideal_rig()
+    left, right, truth = planar_hand_pair(cal, pose_matrix([0.0, 0.0, 0.5], -10, 15, 0), template=TEMPLATE)
+    hl, hr = truth_hands(cal, truth)
+    rig = StereoRig(cal)
+    cnt = rig.rectify_points("left", _pts(hl, "contour"))
+    pl = np.asarray(hl.palm_center, np.float64)
+    r = float(hl.palm_radius)
+    direction, _ = _hand_axis(rig, hl, pl, r)
+    d0 = rig.depth_to_disparity(0.5)
+    along = lambda s: (s[:, :2] - pl) @ direction / r  # noqa: E731
+    default = dense_outline_disparity(rig, left, right, cnt, r, d0, StereoSettings(), center=pl, direction=direction)
+    every = dense_outline_disparity(rig, left, right, cnt, r, d0, StereoSettings(outline_min_along=None),
+                                    center=pl, direction=direction)
+    assert len(default) >= 12 and along(default).min() >= -1.5
+    assert along(every).min() < -1.5 and len(every) > len(default)
