@@ -47,7 +47,8 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
         solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
     else:  # a wide disc: opening by distance transforms (cost independent of the width)
         r = 0.5 * width
-        dt = cv2.distanceTransform(np.pad(m01, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
+        dt = cv2.distanceTransform(cv2.copyMakeBorder(m01, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2,
+                                   3)[1:-1, 1:-1]
         core = (dt > r).astype(np.uint8)
         if not core.any():
             return m01
@@ -59,12 +60,12 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     n_p, plab, pst, _ = cv2.connectedComponentsWithStats(solid, connectivity=8)
     if n_p <= 2:
         return m01
-    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
     big = np.zeros(n_p, bool)
     areas = pst[1:, cv2.CC_STAT_AREA]
     big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
     if int(big.sum()) < 2:
         return m01
+    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
     # which solid pieces each thin part touches: the largest and the smallest piece label in its 3x3 neighbourhood
     pl = np.where(big[plab], plab, 0).astype(np.float32)
     k3 = np.ones((3, 3), np.uint8)
@@ -186,7 +187,7 @@ class HandDetector:
         if n <= 1:
             return low
         strong = np.zeros(n, bool)
-        strong[np.unique(lab[p >= threshold])] = True
+        strong[lab[p >= threshold]] = True   # (fancy assignment: no sort needed)
         strong[0] = False
         return strong[lab].astype(np.uint8)
 
@@ -219,7 +220,7 @@ class HandDetector:
             nm = cv2.morphologyEx((pq >= 128).astype(np.uint8), cv2.MORPH_OPEN, k3)
             n, lab = cv2.connectedComponents(nm, connectivity=8)
             keep = np.zeros(n, bool)
-            keep[np.unique(lab[(m > 0) & (nm > 0)])] = True
+            keep[lab[(m > 0) & (nm > 0)]] = True
             keep[0] = False
             m = keep[lab].astype(np.uint8)
             if not m.any():
@@ -250,7 +251,8 @@ class HandDetector:
             if a < 4 * min_area:
                 break
             crop = (lab[y:y + h, x:x + w] == j).astype(np.uint8)
-            r = float(cv2.distanceTransform(np.pad(crop, 1), cv2.DIST_L2, 3).max())
+            r = cv2.minMaxLoc(cv2.distanceTransform(cv2.copyMakeBorder(crop, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
+                                                   cv2.DIST_L2, 3))[1]
             k = int(round(self.finger_bridge * r)) | 1
             if k <= self.bridge_width:
                 continue
@@ -299,7 +301,7 @@ class HandDetector:
             bh = max(2, int(0.35 * h))
             band = g[max(0, y - bh):max(0, y), x:x + w]
             med = self._gray_med
-            out["dark_above"] = float(np.mean(band < 0.45 * med)) if band.size else 0.0
+            out["dark_above"] = np.count_nonzero(band < 0.45 * med) / band.size if band.size else 0.0
             # shading spread inside the blob: skin is shaded and textured, paint, paper and walls are flat
             sel = (win == j).astype(np.uint8)
             hist = cv2.calcHist([np.ascontiguousarray(g[y0:y1, x0:x1])], [0], sel, [256], [0, 256]).ravel()

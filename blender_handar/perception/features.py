@@ -226,7 +226,7 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
                 dl = idx[si[q]] + inward * int(round(ENTRY_DEPTH * r))
                 if 0 <= dl < (H if horizontal else W):
                     deep = m[dl, sj[q]:ej[q]] if horizontal else m[sj[q]:ej[q], dl]
-                    if float(deep.mean()) < 0.5:
+                    if 2 * np.count_nonzero(deep) < deep.size:   # (= mean < 0.5: the mask is 0/1)
                         ln[q] = 0
         k = int(np.argmax(ln))
         if best is None or ln[k] * weight > best[2]:
@@ -458,6 +458,7 @@ def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
     far = np.zeros(k)
     np.maximum.at(far, labs, dc)
     dirs = []
+    sx = sy = None
     for j in range(1, k):
         a = float(st[j, cv2.CC_STAT_AREA])
         L = float(length[j])
@@ -465,8 +466,11 @@ def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
             continue
         if L < FINGER_ELONG * a / max(L - SPLIT * r, 0.5):
             continue
-        sel = labs == j
-        dirs.append(_unit([float(xs[sel].mean() - c[0]), float(ys[sel].mean() - c[1])]))
+        if sx is None:  # per-component coordinate sums (integers: exact in float64, so the means are unchanged)
+            sx = np.bincount(labs, weights=xs, minlength=k)
+            sy = np.bincount(labs, weights=ys, minlength=k)
+            cnt = np.bincount(labs, minlength=k)
+        dirs.append(_unit([float(sx[j] / cnt[j] - c[0]), float(sy[j] / cnt[j] - c[1])]))
     if len(dirs) < min_fingers:
         return None
     mean = np.sum(dirs, axis=0)
@@ -561,7 +565,8 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             d0 = float(dp.flat[q])
             if d0 > gp:
                 continue
-            wpc = 2.0 * float(cv2.distanceTransform(np.pad(piece.astype(np.uint8), 1), cv2.DIST_L2, 3).max())
+            wpc = 2.0 * cv2.minMaxLoc(cv2.distanceTransform(cv2.copyMakeBorder(piece.astype(np.uint8), 1, 1, 1, 1,
+                                                                      cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2, 3))[1]
             # finger-like only: thin, elongated, its long axis pointing at the palm (a skin speck near the hand,
             # a piece of the other hand, a cuff, are not)
             pys, pxs = np.nonzero(piece)
