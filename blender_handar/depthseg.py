@@ -118,12 +118,13 @@ class DepthSegmenter:
         self.d_max = f_low * rig.B / z_min
         self.num_disp = int(16 * math.ceil((self.d_max + 2) / 16.0))
         # StereoSGBM leaves its first minDisparity + numDisparities columns without a disparity (the left ~30 % of
-        # the picture at 160 px: a hand there is not near). ``pad_left``: both views are padded on the left so that
-        # every column a hand can be matched in (x >= d_min: the right camera sees it) gets one; the padding's own
-        # matches are dropped (+25 % SGBM time). OFF by default for now: measured on the synthetic sessions
-        # (handmask off) it changes the depth split of touching hands (demo pose rate 93.9 -> 75.5 %) and the
-        # static jitter (0.81 -> 2.14 mm); with the split kept on the old columns demo is back at 93.9 % but the
-        # static jitter stays worse. See the SPEED report.
+        # the picture at 160 px: a hand there is not near). ``pad_left``: that band gets its own SGBM on the left
+        # strip padded by a mirror of the image, so that every column a hand can be matched in (x >= d_min: the
+        # right camera sees it) gets one; matches into the padding are dropped, the rest of the map is the
+        # unpadded SGBM's (bit for bit) and the band's disparities stay out of the touching-hands split (~+50 %
+        # SGBM time on refresh pairs). bench_real_stereo count 70.8 -> 83.3 %; synthetic 5-session bench_tracking
+        # within noise except the static jitter (static3 0.44/0.40 -> 0.95/0.83 mm/deg: the now complete thumb
+        # changes the raw pose's modes, the masks flicker as much as before). See the PAD report.
         self.pad_left = False
         self.pad = max(0, self.num_disp - int(math.floor(self.d_min)))
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
@@ -227,14 +228,20 @@ class DepthSegmenter:
         hl_, hr_ = self._half(left), self._half(right)
         ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
         gl, gr = cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY)
-        if self.pad_left and self.pad:
+        d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
+        B = self.num_disp
+        if self.pad_left and self.pad and gl.shape[1] > B:
+            # the band x < B from its own SGBM on the left strip, padded on the left by a mirror of the image
+            # (replicated columns are horizontal streaks that match anything); the rest stays the unpadded SGBM's:
+            # SGBM's left-to-right paths would otherwise run in from the band, and pull thin fingers next to it
+            # onto the background (demo: fingertips cut)
             P = self.pad
-            d = self.sgbm.compute(cv2.copyMakeBorder(gl, 0, 0, P, 0, cv2.BORDER_REPLICATE),
-                                  cv2.copyMakeBorder(gr, 0, 0, P, 0, cv2.BORDER_REPLICATE))[:, P:]
-            d = d.astype(np.float32) / 16.0
-            d[d > np.arange(d.shape[1], dtype=np.float32)[None, :]] = -1.0  # matched into the padding: no match
-        else:
-            d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
+            W2 = min(gl.shape[1], B + 16)
+            ds = self.sgbm.compute(cv2.copyMakeBorder(gl[:, :W2], 0, 0, P, 0, cv2.BORDER_REFLECT_101),
+                                   cv2.copyMakeBorder(gr[:, :W2], 0, 0, P, 0, cv2.BORDER_REFLECT_101))[:, P:P + B]
+            ds = ds.astype(np.float32) / 16.0
+            ds[ds > np.arange(B, dtype=np.float32)[None, :]] = -1.0  # matched into the padding: no match
+            d[:, :B] = ds
         d -= self.rig.disparity_offset() / self.k
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
         if near.sum() < 0.002 * near.size:
@@ -272,6 +279,12 @@ class DepthSegmenter:
         near_r[ys[ok], xr[ok]] = 1
         # disparities of the near pixels in both views (for splitting touching hands at different depths)
         dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
+        if self.pad_left and self.pad:
+            # the band's disparities gate and colour the hands but do not split them: its matching is less sure
+            # (a strip of its own, fewer candidates: d <= x), and with them in the split's depth groups the seam
+            # between the pointer and the anchor touching it vanished (demo frames 33-37: merged blob, identity
+            # swap; pose rate 93.9 -> 75.5 %)
+            dq[:, :B] = 0
         dq_r = np.zeros_like(dq)
         dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
         # what the other views need, at input work resolution (also reused by the frames in between)

@@ -143,3 +143,20 @@ def test_a_hand_in_the_left_third_of_the_picture_is_near():
     assert ms is not None
     ml = cv2.resize(ms[0], (640, 480), interpolation=cv2.INTER_NEAREST)
     assert ml[v - 10:v + 10, u - 10:u + 10].mean() > 200
+
+
+def test_pad_left_leaves_the_picture_right_of_the_band_alone():
+    # pad_left fills only the blind band (its own SGBM on the left strip): a hand right of the band and a far
+    # background give the same masks, bit for bit, with and without it; a hand in the band is found only with it
+    cal = ideal_rig()
+    bg = background(640, 480, 3)
+    left, right, _ = planar_hand_pair(cal, pose_matrix([0.02, 0.0, 0.45], 0, 10, 0), template=hand_template(), bg=bg)
+    a, b = DepthSegmenter(StereoRig(cal)), DepthSegmenter(StereoRig(cal))
+    b.pad_left = True
+    ma, mb = a.masks(left, right), b.masks(left, right)
+    assert (ma[0] > 0).sum() > 500 and all(np.array_equal(x, y) for x, y in zip(ma, mb))
+    left, right, _ = planar_hand_pair(cal, pose_matrix([-0.17, 0.0, 0.45], 0, 10, 0), template=hand_template(), bg=bg)
+    a.hist = b.hist = None
+    ma, mb = a.masks(left, right), b.masks(left, right)
+    assert mb is not None and (mb[0] > 0).sum() > 300
+    assert ma is None or (ma[0] > 0).sum() < 0.5 * (mb[0] > 0).sum()
