@@ -246,19 +246,31 @@ class DepthSegmenter:
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
         if near.sum() < 0.002 * near.size:
             return None
-        near = cv2.morphologyEx(near, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        far = (cv2.dilate(near, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
+        k3_ = np.ones((3, 3), np.uint8)
+        learn = None
+        if self.pad_left and self.pad:
+            # the colour model learns from the near region right of the band (as without pad_left) unless the
+            # hands are mostly in the band: the band's near region also holds what touches the hand there (a rod,
+            # the chin behind the thumb), and learnt as hand colour it moved the boundary everywhere (sample demo
+            # frames 24/83: centre 3 -> 9-15 mm)
+            nb = near.copy()
+            nb[:, :B] = 0
+            learn = cv2.morphologyEx(nb, cv2.MORPH_OPEN, k3_)
+        near = cv2.morphologyEx(near, cv2.MORPH_OPEN, k3_)
+        if learn is None or learn.sum() < 0.5 * near.sum():
+            learn = near
+        far = (cv2.dilate(learn, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
         ycc = cv2.cvtColor(ll, cv2.COLOR_BGR2YCrCb)
         # learn from the confident inside of the near region (block matching fattens objects onto their
         # background by about half a window)
-        core = cv2.erode(near, np.ones((5, 5), np.uint8))
-        if core.sum() < 0.3 * near.sum():
-            core = near
+        core = cv2.erode(learn, np.ones((5, 5), np.uint8))
+        if core.sum() < 0.3 * learn.sum():
+            core = learn
         hn = cv2.calcHist([ycc], [1, 2], core, [32, 32], [0, 256, 0, 256])
         hf = cv2.calcHist([ycc], [1, 2], far, [32, 32], [0, 256, 0, 256])
         # the background right around the near region: what the matcher may have smeared the hand's disparity
         # over (weighted up below); a skin-coloured wall elsewhere in the picture is left to the depth gate
-        ring = (cv2.dilate(near, np.ones((15, 15), np.uint8)) - cv2.dilate(near, np.ones((5, 5), np.uint8))) > 0
+        ring = (cv2.dilate(learn, np.ones((15, 15), np.uint8)) - cv2.dilate(learn, np.ones((5, 5), np.uint8))) > 0
         hr = cv2.calcHist([ycc], [1, 2], ring.astype(np.uint8), [32, 32], [0, 256, 0, 256])
         hn = cv2.GaussianBlur(hn, (3, 3), 0) / max(float(hn.sum()), 1.0)
         hf = cv2.GaussianBlur(hf, (3, 3), 0) / max(float(hf.sum()), 1.0)
