@@ -118,14 +118,15 @@ class DepthSegmenter:
         self.d_max = f_low * rig.B / z_min
         self.num_disp = int(16 * math.ceil((self.d_max + 2) / 16.0))
         # StereoSGBM leaves its first minDisparity + numDisparities columns without a disparity (the left ~30 % of
-        # the picture at 160 px: a hand there is not near). ``pad_left``: that band gets its own SGBM on the left
-        # strip padded by a mirror of the image, so that every column a hand can be matched in (x >= d_min: the
-        # right camera sees it) gets one; matches into the padding are dropped, the rest of the map is the
-        # unpadded SGBM's (bit for bit) and the band's disparities stay out of the touching-hands split (~+50 %
-        # SGBM time on refresh pairs). bench_real_stereo count 70.8 -> 83.3 %; synthetic 5-session bench_tracking
-        # within noise except the static jitter (static3 0.44/0.40 -> 0.95/0.83 mm/deg: the now complete thumb
-        # changes the raw pose's modes, the masks flicker as much as before). See the PAD report.
-        self.pad_left = False
+        # the picture at 160 px: a hand there is not near). ``pad_left`` (on): that band gets its own SGBM on the
+        # left strip padded by a mirror of the image, so that every column a hand can be matched in (x >= d_min:
+        # the right camera sees it) gets one; matches into the padding are dropped, the rest of the map is the
+        # unpadded SGBM's (bit for bit), the band's disparities stay out of the touching-hands split and out of
+        # the colour model's learning (~+50 % SGBM time on refresh pairs). bench_real_stereo count 70.8 ->
+        # 83.3 %; synthetic bench_tracking: pose rates equal, the band's new mask pixels ~97 % hand (GT), but
+        # the static jitter is higher (static3 0.44/0.40 -> 0.97/0.86 mm/deg: the now complete thumb changes the
+        # raw pose's palm-centre modes; the masks flicker as much as before).
+        self.pad_left = True
         self.pad = max(0, self.num_disp - int(math.floor(self.d_min)))
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)

@@ -131,7 +131,7 @@ def test_masks_on_the_gate_box_equal_the_whole_frame_masks():
 
 def test_a_hand_in_the_left_third_of_the_picture_is_near():
     # StereoSGBM gives no disparity in its first numDisparities columns (the left ~30 % at 160 px wide) unless the
-    # views are padded (pad_left, off by default): a hand there must then still be found
+    # views are padded (pad_left, on by default): a hand there must then still be found
     cal = ideal_rig()
     T = pose_matrix([-0.17, 0.0, 0.45], 0, 10, 0)                   # palm centre at u ~ 93 px (low-res ~ 23)
     left, right, truth = planar_hand_pair(cal, T, template=hand_template(), bg=background(640, 480, 3))
@@ -152,7 +152,8 @@ def test_pad_left_leaves_the_picture_right_of_the_band_alone():
     bg = background(640, 480, 3)
     left, right, _ = planar_hand_pair(cal, pose_matrix([0.02, 0.0, 0.45], 0, 10, 0), template=hand_template(), bg=bg)
     a, b = DepthSegmenter(StereoRig(cal)), DepthSegmenter(StereoRig(cal))
-    b.pad_left = True
+    assert b.pad_left  # on by default
+    a.pad_left = False
     ma, mb = a.masks(left, right), b.masks(left, right)
     assert (ma[0] > 0).sum() > 500 and all(np.array_equal(x, y) for x, y in zip(ma, mb))
     left, right, _ = planar_hand_pair(cal, pose_matrix([-0.17, 0.0, 0.45], 0, 10, 0), template=hand_template(), bg=bg)

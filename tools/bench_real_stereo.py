@@ -22,9 +22,9 @@ layer too.
 
 Printed: per photo the tracker's hand (nearest to the labelled box), its finger count and posture against the
 label, palm depth error and normal angle, the IoU of the depth-gated left mask with the hand layer (segmentation
-alone, before features); then the totals, beside the single-image detector on the same photo. ``--pad-left``: the
-depth segmenter's SGBM sees the left ~30 % of the picture too (DepthSegmenter.pad_left; off by default in the
-tracker); ``--no-handmask``: the depth-gated masks without blender_handar/handmask.py (the per-frame near/far
+alone, before features); then the totals, beside the single-image detector on the same photo. ``--no-pad-left``: the
+depth segmenter's SGBM does NOT see the left ~30 % of the picture (DepthSegmenter.pad_left = False; on by default,
+``--pad-left`` kept for old command lines); ``--no-handmask``: the depth-gated masks without blender_handar/handmask.py (the per-frame near/far
 colour ratio alone), for before/after.
 """
 
@@ -89,7 +89,7 @@ def noise_jitter(calib, left, right, a, n: int, warmup: int = 8) -> list:
     mode: [pairs with an anchor pose / pairs after warm-up, position RMS mm, palm-normal RMS deg]."""
     tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True)
     if tracker.segmenter is not None:
-        tracker.segmenter.pad_left = bool(a.pad_left)
+        tracker.segmenter.pad_left = not a.no_pad_left
         if a.no_handmask:
             tracker.segmenter.handmask = None
     rng = np.random.default_rng(0)
@@ -117,7 +117,9 @@ def main(argv=None) -> int:
     ap.add_argument("--depth", type=float, default=0.45, help="hand layer depth, m (default 0.45)")
     ap.add_argument("--wall", type=float, default=3.0, help="room layer depth, m (default 3.0)")
     ap.add_argument("--sheet", help="write a contact sheet of the right views with the tracked hands")
-    ap.add_argument("--pad-left", action="store_true", help="DepthSegmenter.pad_left = True (SGBM on the left band)")
+    ap.add_argument("--pad-left", action="store_true", help="DepthSegmenter.pad_left = True (SGBM on the left band; "
+                    "the default now)")
+    ap.add_argument("--no-pad-left", action="store_true", help="DepthSegmenter.pad_left = False (the left band blind)")
     ap.add_argument("--no-handmask", action="store_true", help="depth-gated masks without handmask.py (before/after)")
     ap.add_argument("--jitter", type=int, default=0, metavar="N",
                     help="also track each open (4-5 finger) photo over N pairs with sensor noise (sigma 3 grey "
@@ -148,7 +150,7 @@ def main(argv=None) -> int:
         tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True, independent=True)
         seg = tracker.segmenter
         if seg is not None:
-            seg.pad_left = bool(a.pad_left)
+            seg.pad_left = not a.no_pad_left
             if a.no_handmask:
                 seg.handmask = None
         res = tracker.process(left, right, 0.0)
@@ -218,7 +220,7 @@ def main(argv=None) -> int:
     print("# Real photos as pseudo-stereo pairs (tools/bench_real_stereo.py)\n")
     print(f"hand layer at {a.depth:.2f} m (disparity {F * B / a.depth:.1f} px), room at {a.wall:.2f} m "
           f"({F * B / a.wall:.1f} px); f {F:.0f} px, baseline {1000 * B:.0f} mm, {W}x{H}, tracker in independent mode; "
-          f"pad_left {'on' if a.pad_left else 'off'}, handmask {'off' if a.no_handmask else 'on'}\n")
+          f"pad_left {'off' if a.no_pad_left else 'on'}, handmask {'off' if a.no_handmask else 'on'}\n")
     print(table(["photo", "fingers", "tracker count", "tracker posture", "depth err mm", "normal err deg",
                  "single-image count", "other hands", "mask IoU"], rows))
     n = tot["n"]
