@@ -116,6 +116,7 @@ class HandDetector:
         self._frame = 0
         self._gray = None
         self._faces_small: list = []
+        self._cc_cache = None  # (mask copy, (n, labels, stats)) of the last mask labelled by _cut_finger_bridges
         self.last_faces: list = []     # face boxes (full resolution) of the last detect()
         self.last_candidates: list = []  # (Hand at work res, score, reason) for debugging
         self.last_timings: dict = {}     # {"segment": ms, "features": ms} of the last detect()
@@ -263,7 +264,10 @@ class HandDetector:
                 out = m01.copy()
             sub = out[y:y + h, x:x + w]
             sub[(crop > 0) & (cut == 0)] = 0
-        return m01 if out is None else out
+        if out is None:  # unchanged: _hands_from_small_mask can reuse this labelling (when no face is cut out)
+            self._cc_cache = (m01.copy(), (n, lab, st))
+            return m01
+        return out
 
     def segment(self, image) -> np.ndarray:
         """uint8 0/255 skin / hand-candidate mask at the image's full resolution."""
@@ -362,7 +366,11 @@ class HandDetector:
                                trusted: bool = False) -> list[Hand]:
         H, W = m01.shape
         self._last_scale = s
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+        cc, self._cc_cache = self._cc_cache, None
+        if cc is not None and cc[0].shape == m01.shape and np.array_equal(cc[0], m01):
+            n, lab, stats = cc[1]   # the same mask was labelled by _cut_finger_bridges (same labels)
+        else:
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
         self._last_lab = lab
         min_area = max(12, self.min_area_frac * H * W)
         cands = []

@@ -201,7 +201,7 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
         lines = m[idx, :] if horizontal else m[:, idx].T
         z = np.zeros((lines.shape[0], lines.shape[1] + 2), np.int8)
         z[:, 1:-1] = lines
-        d = np.diff(z, axis=1)
+        d = z[:, 1:] - z[:, :-1]   # (np.diff without its wrapper)
         si, sj = np.nonzero(d == 1)
         _, ej = np.nonzero(d == -1)
         if len(sj) == 0:
@@ -399,7 +399,7 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
         sub[:] = 0
         sub[ys[on] - y0, xs[on] - x0] = 1
         k, _, st, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
-        best = max(best, int(np.sum(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
+        best = max(best, int(np.count_nonzero(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
     return best
 
 
@@ -502,7 +502,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     if comp is None:
         return None
     m, raw_area, (n, lab, stats, cents, main) = comp
-    area0 = float(m.sum())
+    area0 = float(cv2.countNonZero(m))   # (m is 0/1)
     hole_frac = 1.0 - raw_area / max(area0, 1.0)
     if area0 < 20:
         return None
@@ -608,7 +608,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     wdir = None
     if entry is not None and np.hypot(*(entry[1] - c)) > 0.5 * r:
         wdir = _unit(entry[1] - c)
-    dfb = cv2.distanceTransform((1 - body).astype(np.uint8), cv2.DIST_L2, 3)
+    dfb = cv2.distanceTransform(1 - body, cv2.DIST_L2, 3)   # (body is uint8: 1 - body is uint8 already)
     if wdir is None:
         # no arm through a border: fingers point away from the wrist — with WRIST_FINGERS or more clear fingers
         # (thin residual parts sticking out FINGER_LEN r, tips beyond TIP_MIN r) the wrist is opposite their mean
