@@ -46,7 +46,15 @@ from train_skin_model import cached_hand_mask  # noqa: E402
 
 from blender_handar.calibration import StereoCalibration  # noqa: E402
 from blender_handar.perception import HandDetector  # noqa: E402
+from blender_handar.stereo import StereoSettings  # noqa: E402
 from blender_handar.tracker import Tracker, TrackerSettings  # noqa: E402
+
+
+def flat_settings() -> TrackerSettings:
+    """The tracker's defaults, except that the hand is a flat layer here: a real hand's outline runs along its
+    mid-plane, so the tracker moves the palm plane by ``outline_depth_m`` (8.5 mm) to the palm's front; a photo has
+    no thickness, so that offset would be a pure bias of this construction."""
+    return TrackerSettings(anchor_hand="any", stereo=StereoSettings(outline_depth_m=0.0))
 
 W, H, F, B = 640, 480, 600.0, 0.06
 
@@ -87,7 +95,7 @@ def with_arm(img, hand):
 def noise_jitter(calib, left, right, a, n: int, warmup: int = 8) -> list:
     """Track one still pair over ``n`` pairs with fresh sensor noise each (Gaussian, sigma 3 grey levels) in tracking
     mode: [pairs with an anchor pose / pairs after warm-up, position RMS mm, palm-normal RMS deg]."""
-    tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True)
+    tracker = Tracker(calib, flat_settings(), rectified_input=True)
     if tracker.segmenter is not None:
         tracker.segmenter.pad_left = not a.no_pad_left
         if a.no_handmask:
@@ -136,6 +144,7 @@ def main(argv=None) -> int:
     rows, tiles, tot = [], [], {"n": 0, "found": 0, "count": 0, "posture": 0, "n3": 0, "pose": 0, "n_open": 0,
                                  "det_count": 0, "false": 0}
     dz, dn, ious = [], [], []
+    dz_open, dn_open = [], []  # hands the tracker reads open: their depth and normal come from the dense palm plane
     for r in read_labels():
         full = cv2.imread(str(REAL / "images" / r["file"]))
         mask = cached_hand_mask(r["file"], full, r["box"])
@@ -147,7 +156,7 @@ def main(argv=None) -> int:
         if a.arm_near:
             mask = with_arm(img, mask)
         left, right = make_pair(img, mask, a.depth, a.wall)
-        tracker = Tracker(calib, TrackerSettings(anchor_hand="any"), rectified_input=True, independent=True)
+        tracker = Tracker(calib, flat_settings(), rectified_input=True, independent=True)
         seg = tracker.segmenter
         if seg is not None:
             seg.pad_left = not a.no_pad_left
@@ -195,9 +204,13 @@ def main(argv=None) -> int:
             tot["count"] += h.extended_fingers == r["count"]
             z_err = 1000 * (h.palm_center_m[2] - a.depth)
             dz.append(abs(z_err))
+            if h.posture == "open":
+                dz_open.append(abs(z_err))
             if h.palm_normal is not None:
                 ang = math.degrees(math.acos(max(-1.0, min(1.0, -float(h.palm_normal[2])))))
                 dn.append(ang)
+                if h.posture == "open":
+                    dn_open.append(ang)
         if want:
             tot["n3"] += 1
             tot["posture"] += h is not None and h.posture == want
@@ -234,6 +247,7 @@ def main(argv=None) -> int:
         ["open hands with a pose", f"{tot['pose']}/{tot['n_open']}"],
         ["palm depth error, median |mm|", med(dz)],
         ["palm normal error, median deg", med(dn)],
+        [f"palm depth / normal error, hands read open ({len(dz_open)}; dense palm plane)", f"{med(dz_open)} mm / {med(dn_open)} deg"],
         ["depth-gated mask IoU with the hand layer, mean / min",
          f"{np.mean(ious):.3f} / {np.min(ious):.3f} ({len(ious)} masks)" if ious else "-"],
         ["other hands reported (false)", tot["false"]]]))
