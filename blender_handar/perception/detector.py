@@ -217,7 +217,8 @@ class HandDetector:
             f = np.bincount(idx[(core > 0) & valid], minlength=ny * 1024).astype(np.float32)
             b = np.bincount(idx[away & valid], minlength=ny * 1024).astype(np.float32)
             q = (f + 0.5) / (f + b + 1.0)
-            pq = cv2.GaussianBlur((q[idx] * 255).astype(np.uint8), (5, 5), 0)
+            # (x 255 and cast on the table, then gathered: the same per-element values, 8k instead of a frame)
+            pq = cv2.GaussianBlur((q * 255).astype(np.uint8)[idx], (5, 5), 0)
             nm = cv2.morphologyEx((pq >= 128).astype(np.uint8), cv2.MORPH_OPEN, k3)
             n, lab = cv2.connectedComponents(nm, connectivity=8)
             keep = np.zeros(n, bool)
@@ -298,7 +299,8 @@ class HandDetector:
         gx, gy = int(0.3 * w) + 2, int(0.3 * h) + 2
         x0, y0, x1, y1 = max(0, x - gx), max(0, y - gy), min(W, x + w + gx), min(H, y + h + gy)
         win = lab[y0:y1, x0:x1]
-        other = int(np.count_nonzero(m01[y0:y1, x0:x1])) - int(np.count_nonzero(win == j))
+        wj = win == j
+        other = int(np.count_nonzero(m01[y0:y1, x0:x1])) - int(np.count_nonzero(wj))
         out = {"frag": other / max(1.0, hand.area)}
         g = self._gray
         if g is not None:
@@ -307,7 +309,7 @@ class HandDetector:
             med = self._gray_med
             out["dark_above"] = np.count_nonzero(band < 0.45 * med) / band.size if band.size else 0.0
             # shading spread inside the blob: skin is shaded and textured, paint, paper and walls are flat
-            sel = (win == j).astype(np.uint8)
+            sel = wj.view(np.uint8)
             hist = cv2.calcHist([np.ascontiguousarray(g[y0:y1, x0:x1])], [0], sel, [256], [0, 256]).ravel()
             n = float(hist.sum())
             if n > 20:  # 10th-90th percentile from the blob's grey-level histogram
@@ -383,7 +385,7 @@ class HandDetector:
                 break  # (sorted by area) too small to be a hand next to the biggest candidate
             x0, y0 = max(0, x - 2), max(0, y - 2)
             x1, y1 = min(W, x + w + 2), min(H, y + h + 2)
-            crop = (lab[y0:y1, x0:x1] == j).astype(np.uint8)
+            crop = (lab[y0:y1, x0:x1] == j).view(np.uint8)   # (0/1, no copy)
             # analyse_mask resamples the crop to its own working scale; blob_size only bounds huge blobs
             f = max(1, int(math.ceil(max(x1 - x0, y1 - y0) / float(self.blob_size))))
             if f > 1:  # big blobs are analysed at ~blob_size pixels: enough for fingers, bounded cost
