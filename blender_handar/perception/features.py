@@ -221,13 +221,21 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
         if inward:
             # an arm crosses the border: the hand still covers most of the run's span ENTRY_DEPTH r further in;
             # a finger lying along the border (a thumb beside it) does not
-            ln = ln.copy()
-            for q in np.nonzero(ln >= 0.7 * r)[0]:
-                dl = idx[si[q]] + inward * int(round(ENTRY_DEPTH * r))
-                if 0 <= dl < (H if horizontal else W):
-                    deep = m[dl, sj[q]:ej[q]] if horizontal else m[sj[q]:ej[q], dl]
-                    if 2 * np.count_nonzero(deep) < deep.size:   # (= mean < 0.5: the mask is 0/1)
-                        ln[q] = 0
+            # (all wide runs at once: hand pixels of each run's span on its deeper line from prefix sums; the
+            # mask is 0/1, so "fewer than half covered" is 2 * count < span, = the mean below 0.5)
+            qs = np.nonzero(ln >= 0.7 * r)[0]
+            if len(qs):
+                dls = np.asarray(idx)[si[qs]] + inward * int(round(ENTRY_DEPTH * r))
+                ok = (dls >= 0) & (dls < (H if horizontal else W))
+                qs, dls = qs[ok], dls[ok]
+                if len(qs):
+                    deep = m[dls, :] if horizontal else m[:, dls].T
+                    pre = np.zeros((len(qs), deep.shape[1] + 1), np.int64)
+                    np.cumsum(deep, axis=1, out=pre[:, 1:])
+                    rows = np.arange(len(qs))
+                    cnt = pre[rows, ej[qs]] - pre[rows, sj[qs]]
+                    ln = ln.copy()
+                    ln[qs[2 * cnt < ej[qs] - sj[qs]]] = 0
         k = int(np.argmax(ln))
         if best is None or ln[k] * weight > best[2]:
             mid = 0.5 * (sj[k] + ej[k] - 1)
@@ -667,7 +675,8 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             # the width across the finger(s) away from the rounded tip: the length of the level curves of the
             # distance from the body at 25-45 % of the length (area / length underestimates short ones)
             dj = dd[sel_j]
-            bw = [float(np.count_nonzero((dj >= q * L) & (dj < q * L + t_))) / t_ for q in (0.25, 0.45)]
+            # (count in [a, a + t_) = count >= a minus count >= a + t_)
+            bw = [float(np.count_nonzero(dj >= q * L) - np.count_nonzero(dj >= q * L + t_)) / t_ for q in (0.25, 0.45)]
             width = max(width, 0.5 * (bw[0] + bw[1]))
             fingers.append({"n": 1, "tip": np.array([xs[i], ys[i]], np.float64), "dtip": float(dc[i]), "len": L,
                             "width": width, "sel": sel_j, "kind": "residual",
