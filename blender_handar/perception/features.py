@@ -411,6 +411,17 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
     return best
 
 
+def _part_centres(dt, labw, stw, k):
+    """(centre [x, y], inscribed radius) of each wide part 1..k-1: the distance transform's maximum inside it."""
+    out = []
+    for q in range(1, k):
+        x_, y_, w_, h_, _a = stw[q]
+        sub = np.where(labw[y_:y_ + h_, x_:x_ + w_] == q, dt[y_:y_ + h_, x_:x_ + w_], 0)
+        _, rv, _, loc = cv2.minMaxLoc(sub)
+        out.append((np.array([loc[0] + x_, loc[1] + y_], np.float64), float(rv)))
+    return out
+
+
 def _wide_parts(dt, r):
     """(count + 1, labels, stats) of the parts at least PALM_PART r wide; labels and stats only when there are
     two or more (the common single part costs one label pass without statistics)."""
@@ -441,11 +452,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     if length[j] < FINGER_LEN * r:
         return None
     best = None
-    for q in range(1, k):
-        x_, y_, w_, h_, _a = stw[q]
-        sub = np.where(labw[y_:y_ + h_, x_:x_ + w_] == q, dt[y_:y_ + h_, x_:x_ + w_], 0)
-        _, rv, _, loc = cv2.minMaxLoc(sub)
-        pc = np.array([loc[0] + x_, loc[1] + y_], np.float64)
+    for pc, rv in _part_centres(dt, labw, stw, k):
         d = float(np.hypot(*(pc - cen[j])))
         if best is None or d < best[0]:
             best = (d, pc, float(rv))
@@ -533,11 +540,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         k, labw, stw = _wide_parts(dt, r)
         if k > 2:
             best = None
-            for j in range(1, k):
-                x_, y_, w_, h_, _a = stw[j]
-                sub = np.where(labw[y_:y_ + h_, x_:x_ + w_] == j, dt[y_:y_ + h_, x_:x_ + w_], 0)
-                _, rv, _, loc = cv2.minMaxLoc(sub)
-                pc = np.array([loc[0] + x_, loc[1] + y_], np.float64)
+            for pc, rv in _part_centres(dt, labw, stw, k):
                 d_entry = float(np.hypot(*(pc - entry[1])))
                 if best is None or d_entry > best[0]:
                     best = (d_entry, pc, float(rv))
