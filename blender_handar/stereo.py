@@ -57,6 +57,7 @@ class StereoSettings:
     #                                 in the palm plane (e2e: static normal 2.4 -> 2.1 deg, rotation jitter 0.43
     #                                 -> 0.34; held-out tilted static seed 41 rotation 1.6 -> 0.8, seed 23 4.0 ->
     #                                 3.5 deg normal; demo/demo7/sample/static3 within 0.1 deg)
+    span_margin_r: float = 0.1      # span limit (see stereo_hand's ``span_limit_m``) minus this many palm radii
     outline_erode_px: int = 0       # matching mask: the outline minus this many working pixels (mixed pixels)
     outline_band: int = 2           # outline samples within this many working pixels of the contour
 
@@ -81,6 +82,7 @@ class StereoHand:
     palm_center_dt: np.ndarray | None = None  # the detector's palm centre on the plane (before the tip rule)
     radius_m: float | None = None    # this view's palm radius (distance transform) in metres on the plane
     far_along_m: float | None = None  # the open hand's far end (middle fingertip), metres from the centre along +Y
+    span_m: float | None = None      # open 5-finger hand: far end -> wrist-most outline point (metres, on the plane)
 
 
 class StereoRig:
@@ -756,17 +758,42 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
     return center + m * across
 
 
+def _span(rig, samples, cnt, direction, plane):
+    """(far end -> wrist-most outline point, metres along the hand on ``plane``; per sample: its distance from
+    the far end likewise), or (None, None)."""
+    from .pose import ray_plane
+
+    point, normal = plane
+    top2 = cnt[int(np.argmax(cnt @ direction))]
+    T = ray_plane(rig.ray(top2), point, normal)
+    T2 = ray_plane(rig.ray(top2 - 10.0 * direction), point, normal)
+    B = ray_plane(rig.ray(cnt[int(np.argmin(cnt @ direction))]), point, normal)
+    if T is None or T2 is None or B is None or np.linalg.norm(T - T2) < 1e-9:
+        return None, None
+    axis = (T - T2) / np.linalg.norm(T - T2)
+    rays = np.column_stack([(samples[:, 0] - rig.cx) / rig.f, (samples[:, 1] - rig.cy) / rig.fy,
+                            np.ones(len(samples))])
+    den = rays @ normal
+    if np.any(np.abs(den) < 1e-9):
+        return None, None
+    P = rays * (float(normal @ point) / den)[:, None]
+    return float((T - B) @ axis), (T - P) @ axis
+
+
 # --- the whole per-hand step ---------------------------------------------------------------------------------
 
 def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: StereoSettings,
                 dense: bool = True, d0: float | None = None, radius_m: float | None = None,
-                prior_center=None, anchor: bool = False) -> StereoHand | None:
+                prior_center=None, anchor: bool = False, span_limit_m: float | None = None) -> StereoHand | None:
     """Triangulate one associated hand (``d0``: its disparity from :func:`associate`, else the palm centres').
     ``radius_m``: the hand's metric palm radius known from earlier frames (a tracked hand's size does not change;
     this frame's distance-transform radius shrinks when the other hand covers part of the palm): it then scales
     the open hand's centre rule instead of this frame's radius. ``prior_center``: the hand's palm centre in the
     previous frame (rectified left frame): the far end of the silhouette counts as the middle fingertip also when
     it lies where that centre predicts (the distance-transform centre jumps when the other hand cuts the palm).
+    ``span_limit_m``: the shortest far end -> wrist-most outline span of this (still) hand in recent frames: the
+    open hand's outline samples further than that from the far end are left out of the plane (the features' forearm
+    cut moves with the distance-transform centre on a still hand; the wrist outline it uncovers tilts the plane).
     ``anchor``: the hand carries content: its palm plane and centre rule are wanted even when its posture reads
     other than open in this frame (fingers hidden behind the other hand). Returns None when it fails the depth
     gate."""
@@ -782,6 +809,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if not rig.rectified_input:  # the palm radius in rectified pixels ~ raw (rectification barely scales)
         scale_r = radius * rig.f / float(rig.calib.K1[0, 0])
     samples = np.zeros((0, 3))
+    span_m = None
     plane = None
     inliers = 0
     cnt = None  # the rectified left contour, once
@@ -817,12 +845,27 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
         outline_share = 0.0
         if len(samples) >= settings.min_plane_points and open_hand:
             irls = settings.plane_irls if n_outline else 0.0
+            all_samples = samples
             fit = fit_disparity_plane(samples, settings.plane_ransac_px, irls=irls)
             if fit is not None and fit[1].sum() >= settings.min_plane_points:
                 plane = plane_from_disparity(rig, fit[0])
                 inliers = int(fit[1].sum())
                 outline_share = float(fit[1][:n_outline].sum()) / max(inliers, 1)
                 samples = samples[fit[1]]
+                if n_outline and getattr(hl, "posture", None) == "open" and int(getattr(hl, "extended_fingers", 0)) >= 5:
+                    # n_outline > 0: the outline branch ran and set ``direction``
+                    span, keep = _span(rig, all_samples, cnt, direction, plane_from_disparity(rig, fit[0]))
+                    span_m = span
+                    r3 = float(radius_m) if radius_m else scale_r * z0 / rig.f
+                    if span_limit_m is not None and keep is not None:
+                        sel = keep <= min(span, span_limit_m) - settings.span_margin_r * r3
+                        if not sel.all() and sel.sum() >= settings.min_plane_points:
+                            fit2 = fit_disparity_plane(all_samples[sel], settings.plane_ransac_px, irls=irls)
+                            if fit2 is not None and fit2[1].sum() >= settings.min_plane_points:
+                                plane = plane_from_disparity(rig, fit2[0])
+                                inliers = int(fit2[1].sum())
+                                samples = all_samples[sel][fit2[1]]
+                                outline_share = float(fit2[1][:int(sel[:n_outline].sum())].sum()) / max(inliers, 1)
         if plane is not None and settings.outline_depth_m and outline_share > 0:
             # the outline runs along the hand's mid-plane; the palm centre lies on its front surface, nearer
             # the camera by about half the hand's thickness (when the palm faces the camera); palm-disc samples
@@ -907,4 +950,4 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                       palm_center=np.asarray(center, np.float64), plane_normal=normal, plane_inliers=inliers,
                       fingertips=tips3, valleys=vall3, fingertips_left_rect=tips_l, valleys_left_rect=vall_l,
                       dense_points=samples, axis=axis, palm_center_dt=center_dt, radius_m=r_meas,
-                      far_along_m=far_along)
+                      far_along_m=far_along, span_m=span_m)

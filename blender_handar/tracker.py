@@ -47,6 +47,11 @@ class TrackerSettings:
     merged_motion: bool = True       # merged silhouette: the position follows the palm patch's image motion
     merged_area: float = 1.3         # a silhouette this much larger than the track's usual one has another hand
     #                                  merged in: only its palm plane is used (position and +Y from the last pose)
+    span_frames: int = 10            # >0: a still anchor's palm plane leaves out the outline further from its far
+    #                                  end than the shortest far-end -> wrist span of its last this many frames
+    #                                  (stereo_hand's span_limit_m; the forearm cut moves on a still hand; e2e
+    #                                  static3 filtered jitter 0.97/0.86 -> 0.17/0.35 mm/deg, moving sessions =)
+    still_tips_r: float = 0.05       # still hand: its fingertips moved (median) less than this many palm radii
     size_frames: int = 60            # a track's metric palm radius: the median over its last this many open,
     #                                  unobstructed views (scales the palm-centre rule; 0: this frame's radius)
     smoothing: bool = True
@@ -159,6 +164,8 @@ class _Track:
         self.patch_uv = (0.0, 0.0)
         self.axis_meas = None            # last measured +Y, and for how many frames it has jumped from raw_pose's
         self.axis_jumps = 0
+        self.tips_px = None              # last frame's left-view fingertips and palm radius (px)
+        self.spans = collections.deque(maxlen=max(1, int(settings.span_frames)))
 
     def radius_m(self):
         """The hand's metric palm radius from its recent open, unobstructed views (None until seen)."""
@@ -274,7 +281,13 @@ class Tracker:
                                  radius_m=None if prev is None else prev.radius_m(),
                                  prior_center=None if prev is None or prev.position is None
                                  else self.rig.R1 @ prev.position,
-                                 anchor=prev is not None and prev.role == "anchor")
+                                 anchor=prev is not None and prev.role == "anchor",
+                                 span_limit_m=self._span_limit(prev, hl[i]))
+                if sh is not None and prev is not None and self.settings.span_frames:
+                    if sh.span_m is not None:
+                        prev.spans.append(float(sh.span_m))
+                    else:
+                        prev.spans.clear()
                 if sh is not None:
                     stereo.append(sh)
             t2 = time.perf_counter()
@@ -315,6 +328,23 @@ class Tracker:
             if d < best_d:
                 best, best_d = tr, d
         return best
+
+    def _span_limit(self, tr, hand):
+        """The still anchor's shortest recent far end -> wrist span (m), else None (and its spans forgotten when
+        the hand moves)."""
+        if tr is None or not self.settings.span_frames:
+            return None
+        tips = np.asarray(hand.fingertips, np.float64).reshape(-1, 2)
+        still = False
+        if tr.tips_px is not None and len(tips) >= 3 and len(tips) == len(tr.tips_px[0]):
+            d = np.linalg.norm(tips[:, None, :] - tr.tips_px[0][None, :, :], axis=2).min(axis=1)
+            still = float(np.median(d)) <= self.settings.still_tips_r * tr.tips_px[1]
+        if not still:
+            tr.spans.clear()
+            return None
+        if tr.role != "anchor" or len(tr.spans) < 3:
+            return None
+        return float(min(tr.spans))
 
     def _detect(self, k, image, timings):
         det = self.detectors[k]
@@ -420,6 +450,7 @@ class Tracker:
             tr.position = m.center
             tr.image_x = m.image_x
             tr.px = m.palm_center_px
+            tr.tips_px = (np.asarray(m.hand.fingertips, np.float64).reshape(-1, 2), float(m.hand.palm_radius))
             hd = getattr(m.hand, "handedness", "unknown")
             if hd in ("left", "right"):
                 tr.handedness = hd

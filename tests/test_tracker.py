@@ -353,3 +353,57 @@ def test_palm_plane_leaves_out_the_outline_below_the_palm():
                                     center=pl, direction=direction)
     assert len(default) >= 12 and along(default).min() >= -1.5
     assert along(every).min() < -1.5 and len(every) > len(default)
+
+
+def test_still_anchor_plane_leaves_out_the_outline_beyond_its_shortest_recent_span(monkeypatch):
+    # the features' forearm cut moves on a still hand (it follows the jumping distance-transform centre) and the
+    # wrist outline it uncovers tilts the palm plane: a still anchor's plane keeps only the outline within the
+    # shortest far end -> wrist span of its recent frames; a moving hand (fingertips moving) gets no limit
+    import copy
+
+    from blender_handar import tracker as tracker_mod
+    from blender_handar.stereo import StereoRig, _hand_axis, _pts, _span, stereo_hand
+
+    cal = ideal_rig()
+    T0 = pose_matrix([0.0, 0.0, 0.5], -10, 15, 0)
+    left, right, truth = planar_hand_pair(cal, T0, template=TEMPLATE)
+    hl, hr = truth_hands(cal, truth)
+    assert hl.posture == "open" and hl.extended_fingers >= 5
+    rig = StereoRig(cal)
+    d0 = rig.depth_to_disparity(0.5)
+    pl, pr = rig.rectify_points("left", [hl.palm_center])[0], rig.rectify_points("right", [hr.palm_center])[0]
+    st = StereoSettings()
+    free = stereo_hand(rig, hl, hr, pl, pr, left, right, st, d0=d0)
+    assert free.span_m is not None and 0.1 < free.span_m < 0.3  # far end -> wrist of a ~19 cm hand
+    cnt = rig.rectify_points("left", _pts(hl, "contour"))
+    direction, _ = _hand_axis(rig, hl, pl, float(hl.palm_radius))
+    plane = (free.palm_center, free.plane_normal)
+    far = lambda sh: _span(rig, sh.dense_points, cnt, direction, plane)[1]  # noqa: E731
+    limit = float(far(free).max()) - 0.03                     # without a limit: the wrist outline is used ...
+    cut = stereo_hand(rig, hl, hr, pl, pr, left, right, st, d0=d0, span_limit_m=limit)
+    assert far(cut).max() <= limit and len(cut.dense_points) >= st.min_plane_points  # ... with it: left out
+    assert angle_deg(cut.plane_normal, free.plane_normal) < 2.0 or angle_deg(cut.plane_normal, -free.plane_normal) < 2
+
+    seen = []
+    real = tracker_mod.stereo_hand
+
+    def spy(*a, **kw):
+        seen.append(kw.get("span_limit_m"))
+        return real(*a, **kw)
+
+    monkeypatch.setattr(tracker_mod, "stereo_hand", spy)
+
+    def moving(k, hl, hr):
+        if k >= 6:  # the hand moves: every fingertip 0.2 palm radii a frame
+            s = 0.2 * hl.palm_radius * (k - 5)
+            hl.fingertips = [(u + s, v) for u, v in hl.fingertips]
+
+    sl, sr, left, right, _ = _textured_frames(cal, T0, 9, moving)
+    sl = [[copy.copy(h) for h in f] for f in sl]
+    _run(cal, sl, sr, left, right)
+    assert all(v is None for v in seen[:4])                   # too few frames yet
+    assert all(v is not None and v > 0.1 for v in seen[4:6])  # still anchor: its shortest span
+    assert all(v is None for v in seen[6:])                   # moving: no limit
+    seen.clear()
+    _run(cal, sl, sr, left, right, span_frames=0)
+    assert all(v is None for v in seen)                       # off
