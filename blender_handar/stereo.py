@@ -47,6 +47,9 @@ class StereoSettings:
     #                                 3.38-3.43 (masks a little thinner): 3.2 -> 3.3 held-out seed 23 7.2 -> 5.5 mm
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     center_across: bool = True      # open hand: palm centre across the hand = the middle of the palm's width
+    center_across_still_width: float = 2.5  # a still anchor's (span_limit_m given) slice across the palm counts
+    #                                 when at most this many radii wide (else 2.4): the widest slice that counts
+    #                                 on a still hand flickers about the limit (static: 2.39/2.42) -> 2 modes
     plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
     outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
     palm_faces_camera: bool = True
@@ -724,7 +727,7 @@ def _hand_axis(rig: StereoRig, hand, pl, radius):
     return direction, exclude
 
 
-def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
+def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: float = 2.4):
     """The palm centre moved across the hand (on the plane, perpendicular to +Y) to the middle of the palm's width:
     the midpoint between the nearest outline crossings on either side, on a few lines across the palm around the
     centre (median). The detector's 2D centre (a distance-transform maximum) jumps between near-equal maxima
@@ -748,7 +751,7 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3):
     a = np.nanmin(np.where(tc > 0, tc, np.inf), axis=1)             # the nearest crossing on either side
     b = np.nanmax(np.where(tc < 0, tc, -np.inf), axis=1)
     width = a - b
-    ok = np.isfinite(width) & (width >= 1.6 * r3) & (width <= 2.4 * r3)
+    ok = np.isfinite(width) & (width >= 1.6 * r3) & (width <= max_width * r3)
     mids = 0.5 * (a[ok] + b[ok])
     if len(mids) < 3:
         return center
@@ -913,7 +916,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                         center = center + (along - k_r) * axis
                         far_along = settings.center_from_tip_r * r3
                 if settings.center_across:
-                    center = _center_across(rig, cnt, center, normal, axis, r3)
+                    wmax = settings.center_across_still_width if span_limit_m is not None else 2.4
+                    center = _center_across(rig, cnt, center, normal, axis, r3, wmax)
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
     tips_r = rig.rectify_points("right", _pts(hr, "fingertips"))
     vall_l = rig.rectify_points("left", _pts(hl, "valleys"))

@@ -407,3 +407,27 @@ def test_still_anchor_plane_leaves_out_the_outline_beyond_its_shortest_recent_sp
     seen.clear()
     _run(cal, sl, sr, left, right, span_frames=0)
     assert all(v is None for v in seen)                       # off
+
+
+def test_center_across_counts_wider_slices_when_told():
+    # a still anchor's slices across the palm count up to 2.5 radii wide (2.4 otherwise): a slice whose width
+    # flickers about 2.4 r made the across-centre jump between two modes on a still hand
+    from blender_handar.stereo import StereoRig, _center_across
+
+    rig = StereoRig(ideal_rig())
+    z, r3 = 0.5, 0.04
+    px = rig.f * r3 / z                                       # one palm radius in pixels at z
+    x0, x1 = rig.cx - 1.125 * px, rig.cx + 1.325 * px         # 2.45 r wide, its middle 0.1 r right of the centre
+    y0, y1 = rig.cy - 2 * px, rig.cy + 2 * px
+    n = 40
+    cnt = np.vstack([np.column_stack([np.linspace(x0, x1, n), np.full(n, y0)]),
+                     np.column_stack([np.full(n, x1), np.linspace(y0, y1, n)]),
+                     np.column_stack([np.linspace(x1, x0, n), np.full(n, y1)]),
+                     np.column_stack([np.full(n, x0), np.linspace(y1, y0, n)])])
+    center = np.array([0.0, 0.0, z])
+    normal = np.array([0.0, 0.0, -1.0])
+    axis = np.array([0.0, -1.0, 0.0])
+    narrow = _center_across(rig, cnt, center, normal, axis, r3)
+    wide = _center_across(rig, cnt, center, normal, axis, r3, 2.5)
+    assert np.allclose(narrow, center)                        # every slice 2.45 r: none counts
+    assert abs(abs(wide[0]) - 0.1 * r3) < 0.1 * 0.1 * r3 and abs(wide[1]) < 1e-9
