@@ -51,7 +51,8 @@ class TrackerSettings:
     #                                  end than the shortest far-end -> wrist span of its last this many frames
     #                                  (stereo_hand's span_limit_m; the forearm cut moves on a still hand; e2e
     #                                  static3 filtered jitter 0.97/0.86 -> 0.17/0.35 mm/deg, moving sessions =)
-    still_tips_r: float = 0.05       # still hand: its fingertips moved (median) less than this many palm radii
+    still_tips_r: float = 0.1        # still hand: its fingertips (median) within this many palm radii of where
+    #                                  they were at the start of the still run
     size_frames: int = 60            # a track's metric palm radius: the median over its last this many open,
     #                                  unobstructed views (scales the palm-centre rule; 0: this frame's radius)
     smoothing: bool = True
@@ -165,6 +166,7 @@ class _Track:
         self.axis_meas = None            # last measured +Y, and for how many frames it has jumped from raw_pose's
         self.axis_jumps = 0
         self.tips_px = None              # last frame's left-view fingertips and palm radius (px)
+        self.tips_ref = None             # ... and those of the first frame of the current still run
         self.spans = collections.deque(maxlen=max(1, int(settings.span_frames)))
 
     def radius_m(self):
@@ -336,12 +338,16 @@ class Tracker:
             return None
         tips = np.asarray(hand.fingertips, np.float64).reshape(-1, 2)
         still = False
-        if tr.tips_px is not None and len(tips) >= 3 and len(tips) == len(tr.tips_px[0]):
-            d = np.linalg.norm(tips[:, None, :] - tr.tips_px[0][None, :, :], axis=2).min(axis=1)
-            still = float(np.median(d)) <= self.settings.still_tips_r * tr.tips_px[1]
+        ref = tr.tips_ref if tr.tips_ref is not None else tr.tips_px
+        if ref is not None and len(tips) >= 3 and len(tips) == len(ref[0]):
+            d = np.linalg.norm(tips[:, None, :] - ref[0][None, :, :], axis=2).min(axis=1)
+            still = float(np.median(d)) <= self.settings.still_tips_r * ref[1]
         if not still:
             tr.spans.clear()
+            tr.tips_ref = (tips, float(hand.palm_radius)) if len(tips) >= 3 else None
             return None
+        if tr.tips_ref is None:
+            tr.tips_ref = ref
         if tr.role != "anchor" or len(tr.spans) < 3:
             return None
         return float(min(tr.spans))
