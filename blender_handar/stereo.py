@@ -61,6 +61,13 @@ class StereoSettings:
     #                                 -> 0.34; held-out tilted static seed 41 rotation 1.6 -> 0.8, seed 23 4.0 ->
     #                                 3.5 deg normal; demo/demo7/sample/static3 within 0.1 deg)
     span_margin_r: float = 0.1      # span limit (see stereo_hand's ``span_limit_m``) minus this many palm radii
+    thumb_to_r: float = 0.7         # a thumb sticking out sideways near the palm (its tip >= thumb_min_lateral_r
+    thumb_min_lateral_r: float = 1.2  # radii across the wrist->fingers axis, < thumb_max_along_r radii along it
+    thumb_max_along_r: float = 1.0  # from the palm centre): its outline within thumb_exclude_r radii of the
+    thumb_exclude_r: float = 0.6    # segment tip -> thumb_to_r radii from the centre is out of the palm plane
+    #                                 (other thumbs, or thumb_to_r 0: 0.6 r discs from the tip half way to the
+    #                                 centre). With the left depth band (pad_left) the full thumb is in the mask
+    #                                 and pulled the plane: sample demo normal 3.4 -> 3.1 deg, static3 3.1 -> 2.9
     outline_erode_px: int = 0       # matching mask: the outline minus this many working pixels (mixed pixels)
     outline_band: int = 2           # outline samples within this many working pixels of the contour
 
@@ -707,7 +714,7 @@ def plane_from_disparity(rig: StereoRig, coef):
     return n * k, n  # the point n*k lies on the plane (n.X = k)
 
 
-def _hand_axis(rig: StereoRig, hand, pl, radius):
+def _hand_axis(rig: StereoRig, hand, pl, radius, settings=None):
     """(unit wrist->fingers direction in the rectified left image, discs to leave out: the thumb)."""
     d = np.asarray(getattr(hand, "direction", (0.0, -1.0)), np.float64).reshape(2)
     tip = np.asarray(hand.palm_center, np.float64) + 10.0 * d
@@ -720,10 +727,25 @@ def _hand_axis(rig: StereoRig, hand, pl, radius):
     tips = _pts(hand, "fingertips")
     if ti is not None and 0 <= ti < len(tips):
         t = rig.rectify_points("left", tips[ti:ti + 1])[0]
-        # the thumb from its tip half way to the palm centre
-        for f in (0.0, 0.25, 0.5):
-            c = t + f * (np.asarray(pl) - t)
-            exclude.append((c[0], c[1], 0.6 * radius))
+        pc = np.asarray(pl, np.float64)
+        lat = abs(float((t - pc) @ np.array([-direction[1], direction[0]])))
+        alg = float((t - pc) @ direction)
+        st = settings if settings is not None else StereoSettings()
+        L = float(np.linalg.norm(t - pc))
+        if st.thumb_to_r and lat >= st.thumb_min_lateral_r * radius and alg < st.thumb_max_along_r * radius \
+                and L > st.thumb_to_r * radius:
+            # a thumb sticking out sideways near the palm (a full thumb, e.g. with the depth band on the left of
+            # the view): out of the palm plane from its tip to ``thumb_to_r`` radii from the palm centre
+            rr = st.thumb_exclude_r * radius
+            n_d = max(2, int(np.ceil((L - st.thumb_to_r * radius) / (0.5 * rr))) + 1)
+            for f in np.linspace(0.0, 1.0 - st.thumb_to_r * radius / L, n_d):
+                c = t + f * (pc - t)
+                exclude.append((c[0], c[1], rr))
+        else:
+            # the thumb from its tip half way to the palm centre
+            for f in (0.0, 0.25, 0.5):
+                c = t + f * (pc - t)
+                exclude.append((c[0], c[1], 0.6 * radius))
     return direction, exclude
 
 
@@ -829,7 +851,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                    int(tips_rect[:, 0].max() + m) + 1, int(tips_rect[:, 1].max() + m) + 1)
             samples = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, box=box)
         elif settings.plane_source in ("outline", "both") and len(cnt) >= 8:
-            direction, exclude = _hand_axis(rig, hl, pl, scale_r)
+            direction, exclude = _hand_axis(rig, hl, pl, scale_r, settings)
             disc = (pl[0], pl[1], settings.palm_sample_fraction * scale_r) if settings.plane_source == "both" \
                 else None
             prior = None

@@ -243,3 +243,36 @@ def test_palm_centre_is_moved_to_the_middle_of_the_palm_width():
     leak = cnt.copy()  # a palm 2.5 radii wide (a background leak along one side): unchanged too
     leak[cnt[:, 0] > rig.cx, 0] += 600 * 0.0205 / z
     assert np.allclose(_center_across(rig, leak, off, normal, axis, r3), off)
+
+
+def test_a_sideways_thumb_is_left_out_of_the_palm_plane_up_to_the_palm():
+    from types import SimpleNamespace
+
+    from blender_handar.stereo import _hand_axis
+
+    rig = StereoRig(StereoCalibration.rectified_identity(np.array([[600.0, 0, 320], [0, 600, 240], [0, 0, 1]]), 0.06,
+                                                         (640, 480)))
+    pc, r = np.array([320.0, 240.0]), 40.0
+
+    def covered(excl, p):
+        return any(np.hypot(p[0] - ex, p[1] - ey) <= er for ex, ey, er in excl)
+
+    def hand(thumb):
+        tips = [thumb, (320.0, 100.0), (350.0, 105.0)]
+        return SimpleNamespace(palm_center=tuple(pc), direction=(0.0, -1.0), thumb_index=0, fingertips=tips)
+
+    # a full thumb sticking out sideways near the palm (2.5 r across, 0.3 r along the fingers): its outline up to
+    # 0.7 r from the palm centre is left out, the fingers and the palm's other side are kept
+    thumb = (320.0 - 2.5 * r, 240.0 - 0.3 * r)
+    direction, excl = _hand_axis(rig, hand(thumb), pc, r, StereoSettings())
+    assert np.allclose(direction, [0.0, -1.0])
+    u = (np.array(thumb) - pc) / np.linalg.norm(np.array(thumb) - pc)
+    base = pc + 0.5 * r * u                          # the thumb's root, 0.5 r from the palm centre
+    assert covered(excl, thumb) and covered(excl, base)
+    assert not covered(excl, (320.0, 100.0)) and not covered(excl, (320.0 + r, 240.0)) and not covered(excl, pc)
+    # the older exclusion (half way to the centre) stops short of the root: thumb_to_r 0 keeps it
+    _, old = _hand_axis(rig, hand(thumb), pc, r, StereoSettings(thumb_to_r=0.0))
+    assert covered(old, thumb) and not covered(old, base)
+    # a 'thumb' far along the fingers (a misread finger): only the short exclusion
+    _, up = _hand_axis(rig, hand((320.0 - 1.5 * r, 240.0 - 2.5 * r)), pc, r, StereoSettings())
+    assert len(up) == 3
