@@ -48,8 +48,9 @@ class StereoSettings:
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     center_across: bool = True      # open hand: palm centre across the hand = the middle of the palm's width
     center_across_still_width: float = 2.5  # a still anchor's (span_limit_m given) slice across the palm counts
-    #                                 when at most this many radii wide (else 2.4): the widest slice that counts
-    #                                 on a still hand flickers about the limit (static: 2.39/2.42) -> 2 modes
+    #                                 when at most this many radii wide (else CENTER_ACROSS_MAX_W 2.4): the widest
+    #                                 slice that counts on a still hand flickers about the limit (static: 2.39/2.42)
+    #                                 -> 2 modes
     plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
     outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
     palm_faces_camera: bool = True
@@ -749,18 +750,29 @@ def _hand_axis(rig: StereoRig, hand, pl, radius, settings=None):
     return direction, exclude
 
 
-def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: float = 2.4):
+CENTER_ACROSS_MAX_W = 2.4  # a slice across the palm wider than this many palm radii is not the palm (_center_across)
+
+
+def _on_plane(rig: StereoRig, uv, point, normal):
+    """Rectified left pixels (n, 2) -> their rays' points (n, 3) on the plane through ``point`` with ``normal``,
+    or None when a ray runs (nearly) parallel to it."""
+    rays = np.column_stack([(uv[:, 0] - rig.cx) / rig.f, (uv[:, 1] - rig.cy) / rig.fy, np.ones(len(uv))])
+    den = rays @ normal
+    if np.any(np.abs(den) < 1e-9):
+        return None
+    return rays * (float(normal @ point) / den)[:, None]
+
+
+def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: float = CENTER_ACROSS_MAX_W):
     """The palm centre moved across the hand (on the plane, perpendicular to +Y) to the middle of the palm's width:
     the midpoint between the nearest outline crossings on either side, on a few lines across the palm around the
     centre (median). The detector's 2D centre (a distance-transform maximum) jumps between near-equal maxima
     across the palm as the silhouette changes by a few pixels; the palm's sides do not. A slice counts only when
     its width is 1.6-2.4 palm radii (the synthetic hands' palms: 1.83-1.96 r; wider = the thumb or a background
     leak merged into it); unchanged when fewer than 3 of the 5 slices count."""
-    rays = np.column_stack([(cnt[:, 0] - rig.cx) / rig.f, (cnt[:, 1] - rig.cy) / rig.fy, np.ones(len(cnt))])
-    den = rays @ normal
-    if np.any(np.abs(den) < 1e-9):
+    P = _on_plane(rig, cnt, center, normal)  # the outline on the palm plane
+    if P is None:
         return center
-    P = rays * (float(normal @ center) / den)[:, None]  # the outline on the palm plane
     across = np.cross(axis, normal)
     across /= max(np.linalg.norm(across), 1e-12)
     s = (P - center) @ axis
@@ -796,12 +808,9 @@ def _span(rig, samples, cnt, direction, plane):
     if T is None or T2 is None or B is None or np.linalg.norm(T - T2) < 1e-9:
         return None, None
     axis = (T - T2) / np.linalg.norm(T - T2)
-    rays = np.column_stack([(samples[:, 0] - rig.cx) / rig.f, (samples[:, 1] - rig.cy) / rig.fy,
-                            np.ones(len(samples))])
-    den = rays @ normal
-    if np.any(np.abs(den) < 1e-9):
+    P = _on_plane(rig, samples, point, normal)
+    if P is None:
         return None, None
-    P = rays * (float(normal @ point) / den)[:, None]
     return float((T - B) @ axis), (T - P) @ axis
 
 
@@ -938,7 +947,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                         center = center + (along - k_r) * axis
                         far_along = settings.center_from_tip_r * r3
                 if settings.center_across:
-                    wmax = settings.center_across_still_width if span_limit_m is not None else 2.4
+                    wmax = settings.center_across_still_width if span_limit_m is not None else CENTER_ACROSS_MAX_W
                     center = _center_across(rig, cnt, center, normal, axis, r3, wmax)
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
     tips_r = rig.rectify_points("right", _pts(hr, "fingertips"))
