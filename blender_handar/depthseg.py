@@ -123,9 +123,9 @@ class DepthSegmenter:
         # the right camera sees it) gets one; matches into the padding are dropped, the rest of the map is the
         # unpadded SGBM's (bit for bit), the band's disparities stay out of the touching-hands split and out of
         # the colour model's learning (~+50 % SGBM time on refresh pairs). bench_real_stereo count 70.8 ->
-        # 83.3 %; synthetic bench_tracking: pose rates equal, the band's new mask pixels ~97 % hand (GT), but
-        # the static jitter is higher (static3 0.44/0.40 -> 0.97/0.86 mm/deg: the now complete thumb changes the
-        # raw pose's palm-centre modes; the masks flicker as much as before).
+        # 83.3 %; synthetic bench_tracking: pose rates equal, the band's new mask pixels ~97 % hand (GT); the
+        # now complete thumb pulled the palm plane and changed the still hand's pose modes (answered in
+        # stereo.py: the sideways-thumb exclusion and the still anchor's span limit).
         self.pad_left = True
         self.pad = max(0, self.num_disp - int(math.floor(self.d_min)))
         self.sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=self.num_disp, blockSize=5, P1=8 * 25,
@@ -231,7 +231,8 @@ class DepthSegmenter:
         gl, gr = cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY)
         d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
         B = self.num_disp
-        if self.pad_left and self.pad and gl.shape[1] > B:
+        band = B if self.pad_left and self.pad and gl.shape[1] > B else 0  # columns filled by the band's own SGBM
+        if band:
             # the band x < B from its own SGBM on the left strip, padded on the left by a mirror of the image
             # (replicated columns are horizontal streaks that match anything); the rest stays the unpadded SGBM's:
             # SGBM's left-to-right paths would otherwise run in from the band, and pull thin fingers next to it
@@ -247,17 +248,17 @@ class DepthSegmenter:
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
         if near.sum() < 0.002 * near.size:
             return None
-        k3_ = np.ones((3, 3), np.uint8)
+        k3 = np.ones((3, 3), np.uint8)
         learn = None
-        if self.pad_left and self.pad:
+        if band:
             # the colour model learns from the near region right of the band (as without pad_left) unless the
             # hands are mostly in the band: the band's near region also holds what touches the hand there (a rod,
             # the chin behind the thumb), and learnt as hand colour it moved the boundary everywhere (sample demo
             # frames 24/83: centre 3 -> 9-15 mm)
             nb = near.copy()
             nb[:, :B] = 0
-            learn = cv2.morphologyEx(nb, cv2.MORPH_OPEN, k3_)
-        near = cv2.morphologyEx(near, cv2.MORPH_OPEN, k3_)
+            learn = cv2.morphologyEx(nb, cv2.MORPH_OPEN, k3)
+        near = cv2.morphologyEx(near, cv2.MORPH_OPEN, k3)
         if learn is None or learn.sum() < 0.5 * near.sum():
             learn = near
         far = (cv2.dilate(learn, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
@@ -292,7 +293,7 @@ class DepthSegmenter:
         near_r[ys[ok], xr[ok]] = 1
         # disparities of the near pixels in both views (for splitting touching hands at different depths)
         dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
-        if self.pad_left and self.pad:
+        if band:
             # the band's disparities gate and colour the hands but do not split them: its matching is less sure
             # (a strip of its own, fewer candidates: d <= x), and with them in the split's depth groups the seam
             # between the pointer and the anchor touching it vanished (demo frames 33-37: merged blob, identity
@@ -301,7 +302,6 @@ class DepthSegmenter:
         dq_r = np.zeros_like(dq)
         dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
         # what the other views need, at input work resolution (also reused by the frames in between)
-        k3 = np.ones((3, 3), np.uint8)
         cache = []
         for side, nm, dd in (("left", near, dq), ("right", near_r, dq_r)):
             cache.append((self._to_input(side, cv2.dilate(nm * 255, k3)),

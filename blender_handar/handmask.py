@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .perception.skin import MAX_SHIFT, SkinModel
+from .perception.skin import SkinModel, grey_shift
 
 LOG_CLIP = 4.0   # log-odds terms are clipped to +-this
 TB = 64          # table bins per chroma axis (4 levels each; the segmenter's histograms have 32)
@@ -98,13 +98,18 @@ class HandMasker:
         self.last_shift = (0.0, 0.0)
 
     # -- the colour table ----------------------------------------------------------------------------------------
-    def skin_table(self, dcr: float = 0.0, dcb: float = 0.0) -> np.ndarray:
-        """The skin model's log odds (TB x TB, raw Cr rows x Cb columns) for a frame whose grey-world shift is
-        (dcr, dcb): raw chroma c reads the model at c - shift."""
+    def _shifted(self, pad: np.ndarray, dcr: float, dcb: float) -> np.ndarray:
+        """The TB x TB window of a table padded by ``P`` bins that raw chroma reads for a grey-world shift
+        (dcr, dcb): raw chroma c reads the table at c - shift."""
         P = self.P
         sr = int(np.clip(round(dcr * TB / 256.0), -P, P))
         sb = int(np.clip(round(dcb * TB / 256.0), -P, P))
-        return self._skin_pad[P - sr:P - sr + TB, P - sb:P - sb + TB]
+        return pad[P - sr:P - sr + TB, P - sb:P - sb + TB]
+
+    def skin_table(self, dcr: float = 0.0, dcb: float = 0.0) -> np.ndarray:
+        """The skin model's log odds (TB x TB, raw Cr rows x Cb columns) for a frame whose grey-world shift is
+        (dcr, dcb): raw chroma c reads the model at c - shift."""
+        return self._shifted(self._skin_pad, dcr, dcb)
 
     def image_skin_table(self, image, dcr: float, dcb: float) -> np.ndarray:
         """The skin log odds as the detector computes them for this frame (its non-skin likelihood mixed with the
@@ -120,10 +125,7 @@ class HandMasker:
         t = t.reshape(TB, k, TB, k).mean(axis=(1, 3))
         lo = np.clip(_logit(t) - _logit(self.skin_ref), -LOG_CLIP, LOG_CLIP).astype(np.float32)
         P = self.P
-        pad = cv2.copyMakeBorder(lo, P, P, P, P, cv2.BORDER_REPLICATE)
-        sr = int(np.clip(round(dcr * TB / 256.0), -P, P))
-        sb = int(np.clip(round(dcb * TB / 256.0), -P, P))
-        return pad[P - sr:P - sr + TB, P - sb:P - sb + TB]
+        return self._shifted(cv2.copyMakeBorder(lo, P, P, P, P, cv2.BORDER_REPLICATE), dcr, dcb)
 
     def table(self, hist, image=None) -> np.ndarray:
         """The 0/255 lookup table (TB x TB float32, raw Cr rows x Cb columns) for the segmenter's histograms
@@ -233,18 +235,11 @@ def _median_u8(v: np.ndarray) -> float:
 
 
 def frame_shift(image: np.ndarray) -> tuple[float, float]:
-    """The grey-world chroma shift (dCr, dCb) of a BGR frame as :func:`perception.skin.grey_shift` measures it
-    (median chroma of the pixels neither dark nor blown out, capped at MAX_SHIFT), on a 1/16 grid (~1200 pixels
-    at 640x480, ~20 us)."""
+    """The grey-world chroma shift (dCr, dCb) of a BGR frame by :func:`perception.skin.grey_shift` itself, on a
+    1/16 grid (grey_shift samples every 4th pixel of the 1/4 grid given it; ~1200 pixels at 640x480)."""
     import cv2
 
-    ycc = cv2.cvtColor(np.ascontiguousarray(image[::16, ::16]), cv2.COLOR_BGR2YCrCb).reshape(-1, 3)
-    keep = (ycc[:, 0] > 40) & (ycc[:, 0] < 245)
-    if keep.sum() < 16:
-        return 0.0, 0.0
-    c = ycc[keep]
-    cr, cb = (_median_u8(c[:, i]) - 128.0 for i in (1, 2))
-    return float(np.clip(cr, -MAX_SHIFT, MAX_SHIFT)), float(np.clip(cb, -MAX_SHIFT, MAX_SHIFT))
+    return grey_shift(cv2.cvtColor(np.ascontiguousarray(image[::4, ::4]), cv2.COLOR_BGR2YCrCb))
 
 
 def _holes(m: np.ndarray) -> np.ndarray:
