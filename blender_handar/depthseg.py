@@ -166,10 +166,12 @@ class DepthSegmenter:
         mx, my = self.maps[0 if side == "left" else 1]
         return cv2.remap(img, mx, my, cv2.INTER_LINEAR)
 
-    def _small(self, img, half=None, rows=None):
+    def _small(self, img, half=None, rows=None, cols=None):
         """The image at the detector's work resolution (1/kw); ``rows`` = (y0, y1): only those work-resolution
         rows (y0 even for kw = 3), the same pixels as the whole reduction's rows. ``half``: the whole image at half
-        resolution when already computed (else only the rows needed are reduced)."""
+        resolution when already computed (else only the rows needed are reduced). ``cols`` = (x0, x1): only those
+        work-resolution columns are wanted (the others may be anything; kw = 3 without ``half``: only the half
+        image's columns that they read are reduced, the rest left 0 - the wanted pixels are the same)."""
         import cv2
 
         kw = self.kw
@@ -186,7 +188,17 @@ class DepthSegmenter:
             # 2x area + 1.5x bilinear: nearly the 3x box filter, at a quarter of its cost. Rows: the vertical
             # step is exactly 1.5 (h = 3 wh), so rows 1.5 y0.. of the half image give work rows y0.. exactly
             hy0, hy1 = 3 * y0 // 2, min(H // 2, (3 * y1 + 1) // 2)
-            if half is None:
+            if half is None and cols is not None:
+                # the 1.5x bilinear step reads half-image columns floor((x + 0.5) W/2/ww - 0.5) and the next one
+                # for work column x: reduce those (2x area is per 2x2 block: the same pixels), with a margin
+                fx = (W // 2) / float(ww)
+                hx0 = max(0, int(math.floor((cols[0] + 0.5) * fx - 0.5)) - 2)
+                hx1 = min(W // 2, int(math.ceil((cols[1] - 0.5) * fx - 0.5)) + 3)
+                hh = np.zeros((hy1 - hy0, W // 2) + img.shape[2:], img.dtype)
+                if hx1 > hx0:
+                    hh[:, hx0:hx1] = cv2.resize(img[2 * hy0:2 * hy1, 2 * hx0:2 * hx1], (hx1 - hx0, hy1 - hy0),
+                                                interpolation=cv2.INTER_AREA)
+            elif half is None:
                 hh = cv2.resize(img[2 * hy0:2 * hy1], (W // 2, hy1 - hy0), interpolation=cv2.INTER_AREA)
             else:
                 hh = half[hy0:hy1]
@@ -338,7 +350,7 @@ class DepthSegmenter:
             else:
                 x0, y0, x1, y1 = 0, 0, ww, wh
             gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
-            small = self._small(img, half, (y0, y1))[:, x0:x1]
+            small = self._small(img, half, (y0, y1), (x0, x1))[:, x0:x1]
             if self.handmask is not None:  # real-skin colour model + hole filling inside the gate (handmask.py)
                 mc = self.handmask.mask(small, gate, self.hist, left)
             else:

@@ -236,10 +236,16 @@ def _median_u8(v: np.ndarray) -> float:
 
 def frame_shift(image: np.ndarray) -> tuple[float, float]:
     """The grey-world chroma shift (dCr, dCb) of a BGR frame by :func:`perception.skin.grey_shift` itself, on a
-    1/16 grid (grey_shift samples every 4th pixel of the 1/4 grid given it; ~1200 pixels at 640x480)."""
+    1/16 grid (grey_shift samples every 4th pixel of the 1/4 grid given it; ~1200 pixels at 640x480). Only those
+    pixels are converted (colour conversion is per pixel: the same values as converting the whole 1/4 grid; the
+    1/4 grid's other pixels, which grey_shift does not read, stay 0): ~0.1 ms instead of ~0.3."""
     import cv2
 
-    return grey_shift(cv2.cvtColor(np.ascontiguousarray(image[::4, ::4]), cv2.COLOR_BGR2YCrCb))
+    h, w = image.shape[:2]
+    sub = cv2.cvtColor(np.ascontiguousarray(image[::16, ::16]), cv2.COLOR_BGR2YCrCb)
+    grid = np.zeros(((h + 3) // 4, (w + 3) // 4, 3), sub.dtype)
+    grid[::4, ::4] = sub
+    return grey_shift(grid)
 
 
 def _holes(m: np.ndarray) -> np.ndarray:

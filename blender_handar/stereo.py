@@ -436,6 +436,11 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
                             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
         rxa = wx0
     sx_l = sx_r = s
+    # 8-bit views (the usual case): the window sums of the products are exact integers, so the per-disparity
+    # volumes are built and box-summed as uint8/uint16 with int32 sums (exact, then float32: < 2^24), bit for bit
+    # the float32 volumes' sums at a fraction of the memory traffic
+    u8 = Lg.dtype == np.uint8 and Rg.dtype == np.uint8
+    Lg8, Rg8 = Lg, Rg
     Lg = Lg.astype(np.float32)
     Rg = Rg.astype(np.float32)
     hL, wL = Lg.shape
@@ -493,11 +498,27 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         # the window sums (box filters are per channel: the three 2D ones in one call; one buffer for the products)
         S3 = box_sum(np.dstack([w, Lw, Lw * Lc]))
         Nw, SL, SLL = S3[..., 0:1], S3[..., 1], S3[..., 2]
-        WV = np.empty((hL, c1 - c0, nk), np.float32)
-        np.multiply(w[..., None], V, out=WV)
-        SR = box_sum(WV)
-        SRR = box_sum(np.multiply(WV, V, out=WV))
-        SLR = box_sum(np.multiply(Lw[..., None], V, out=WV))
+        if u8:
+            Rv8 = Rg8[:, c0 + smin:]
+            V8 = np.lib.stride_tricks.as_strided(Rv8, shape=(hL, c1 - c0, nk), strides=(
+                Rv8.strides[0], Rv8.strides[1], Rv8.strides[1]), writeable=False)
+
+            def box_sum32(a):  # integer window sums (int32 inside OpenCV) as float32
+                return cv2.boxFilter(a, cv2.CV_32F, ksz, normalize=False,
+                                     borderType=cv2.BORDER_CONSTANT)[half:-half, half:-half]
+
+            WV8 = np.multiply(m[..., None], V8)                       # uint8: m is 0/1
+            SR = box_sum32(WV8)
+            P16 = WV8.astype(np.uint16)
+            SRR = box_sum32(np.multiply(P16, V8, out=P16))
+            Lw16 = np.multiply(Lg8[:, c0:c1], m, dtype=np.uint16)
+            SLR = box_sum32(np.multiply(Lw16[..., None], V8, out=P16))
+        else:
+            WV = np.empty((hL, c1 - c0, nk), np.float32)
+            np.multiply(w[..., None], V, out=WV)
+            SR = box_sum(WV)
+            SRR = box_sum(np.multiply(WV, V, out=WV))
+            SLR = box_sum(np.multiply(Lw[..., None], V, out=WV))
         Nw = np.maximum(Nw, 1.0)
         N = Nw[..., 0]
     varL = np.maximum(SLL - SL * SL / N, 0.0)

@@ -1,0 +1,88 @@
+"""The tracker's exact speed-ups give the same numbers as the plain computations they replace (bit for bit)."""
+
+import math
+
+import cv2
+import numpy as np
+
+from blender_handar.calibration import StereoCalibration
+from blender_handar.commands.bench import ideal_rig, planar_hand_pair, pose_matrix
+from blender_handar.depthseg import DepthSegmenter
+from blender_handar.handmask import frame_shift
+from blender_handar.perception.skin import grey_shift
+from blender_handar.stereo import StereoRig, zncc_sweep
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            _same(a[k], b[k])
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.shape == b.shape
+        assert np.array_equal(a, b, equal_nan=True)
+    else:
+        assert a == b
+
+
+def _hand_pair(seed=0):
+    calib = ideal_rig()
+    T = pose_matrix([0.01, 0.0, 0.45], 15, -20, 5)
+    left, right, truth = planar_hand_pair(calib, T, seed=seed)
+    return calib, left, right, truth
+
+
+def test_zncc_integer_volumes_equal_float_volumes():
+    # 8-bit grey views take the integer (uint8/uint16 volumes, int32 sums) path; the same grey values as float32
+    # take the float path: every output must be identical, with and without the outline band
+    calib, left, right, truth = _hand_pair()
+    rig = StereoRig(calib)
+    gl, gr = cv2.cvtColor(left, cv2.COLOR_BGR2GRAY), cv2.cvtColor(right, cv2.COLOR_BGR2GRAY)
+    P = np.column_stack([truth["outline_palm"], np.zeros(len(truth["outline_palm"])),
+                         np.ones(len(truth["outline_palm"]))])
+    T = truth["camera_from_palm"]
+    X = (T @ P.T).T[:, :3]
+    poly = rig.project(X)
+    x0, y0 = np.floor(poly.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(poly.max(axis=0)).astype(int) + 1
+    d0 = rig.f * rig.B / float(T[2, 3])
+    checked = 0
+    for s in (1.0, 0.5, 1.0 / 3.0):
+        for only, band in ((True, 2), (None, 0)):
+            a = zncc_sweep(rig, gl, gr, (x0, y0, x1, y1), d0 - 14, d0 + 14, s, 7, left_polygon=poly, only=only,
+                           band=band)
+            if s == 1.0:  # k = 1: the float views hold exactly the 8-bit values
+                b = zncc_sweep(rig, gl.astype(np.float32), gr.astype(np.float32), (x0, y0, x1, y1), d0 - 14,
+                               d0 + 14, s, 7, left_polygon=poly, only=only, band=band)
+                _same(a, b)
+                checked += 1
+            assert a is not None and np.isfinite(a["d"]).all()
+            good = a["inner"] & (a["peak"] > 0.9) & (a["inside"] if a["inside"] is not None else True)
+            assert good.sum() > 50
+            assert abs(float(np.median(a["d"][good])) - d0) < 3.0  # a sane disparity (the hand's)
+    assert checked == 2
+
+
+def test_small_with_columns_equals_the_whole_reduction():
+    calib, left, right, _ = _hand_pair(seed=2)
+    seg = DepthSegmenter(StereoRig(calib))
+    assert seg.kw == 3
+    ww, wh = seg.work
+    full = seg._small(left)
+    for (y0, y1), (x0, x1) in (((0, wh), (0, ww)), ((10, 96), (31, 150)), ((2, 40), (0, 17)),
+                               ((60, wh), (190, ww)), ((4, 6), (100, 101))):
+        part = seg._small(left, None, (y0, y1), (x0, x1))
+        assert part.shape[0] == y1 - y0 and part.shape[1] == ww
+        assert np.array_equal(part[:, x0:x1], full[y0:y1, x0:x1])
+
+
+def test_frame_shift_equals_grey_shift_of_the_quarter_grid():
+    rng = np.random.default_rng(5)
+    for h, w in ((480, 640), (479, 637), (37, 53), (240, 320)):
+        img = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        img[: h // 2] = (90, 120, 130)  # a grey-ish region so that the neutral pixels vote
+        img[: h // 2] += rng.integers(0, 12, (h // 2, w, 3), dtype=np.uint8)
+        ref = grey_shift(cv2.cvtColor(np.ascontiguousarray(img[::4, ::4]), cv2.COLOR_BGR2YCrCb))
+        assert frame_shift(img) == ref
+    assert ref != (0.0, 0.0)
