@@ -195,6 +195,24 @@ class StereoRig:
         return cv2.remap(image, m1, m2, cv2.INTER_LINEAR)
 
 
+def median(values) -> float:
+    """``float(np.median(values))`` of a 1-D sequence (floats or ints; NaN when it holds a NaN or nothing), bit for
+    bit (the same order statistics by one partition, the mean of the two middle ones as ``np.mean`` takes it),
+    without np.median's general-axis machinery (~5 us instead of ~25-50 us on the tracker's small arrays)."""
+    v = np.asarray(values)
+    if v.dtype.kind == "f" and v.dtype != np.float64:  # np.median computes in float32/float16 there
+        return float(np.median(v))
+    v = v.astype(np.float64, copy=False).reshape(-1)
+    n = v.size
+    if n == 0:
+        return float("nan")
+    h = n // 2
+    p = np.partition(v, [h - 1, h, n - 1] if n % 2 == 0 else [h, n - 1])
+    if p[n - 1] != p[n - 1]:  # NaN (sorted last)
+        return float("nan")
+    return float(p[h]) if n % 2 else float((p[h - 1] + p[h]) / 2.0)
+
+
 # --- association ---------------------------------------------------------------------------------------------
 
 def _pts(hand, name) -> np.ndarray:
@@ -263,9 +281,9 @@ def outline_disparity(cl, cr, nbins: int = 24, spread: bool = False):
     if len(d) < 3:
         return (None, overlap, np.inf) if spread else (None, overlap)
     if spread:
-        med = float(np.median(d))
-        return med, overlap, float(np.median(np.abs(d - med)))
-    return float(np.median(d)), overlap
+        med = median(d)
+        return med, overlap, median(np.abs(d - med))
+    return median(d), overlap
 
 
 def associate(rig: StereoRig, left_hands, right_hands, settings: StereoSettings, expected=None):
@@ -810,7 +828,7 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: flo
     mids = 0.5 * (a[ok] + b[ok])
     if len(mids) < 3:
         return center
-    m = float(np.median(mids))
+    m = median(mids)
     if abs(m) > 0.6 * r3:
         return center
     return center + m * across
@@ -987,13 +1005,18 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if len(samples) and len(tips_l):
         # a fingertip's depth from the dense outline samples around it (the matched detections are coarse)
         near_r = settings.tip_dense_radius * scale_r
-        for k, p in enumerate(tips_l):
-            dd = np.hypot(samples[:, 0] - p[0], samples[:, 1] - p[1])
-            sel = dd <= near_r
-            if sel.sum() >= 3:
-                dt[k] = float(np.median(samples[sel, 2]))
-    tips3 = [None if not np.isfinite(d) else rig.triangulate(p, d)[0] for p, d in zip(tips_l, dt)]
-    vall3 = [None if not np.isfinite(d) else rig.triangulate(p, d)[0] for p, d in zip(vall_l, dvv)]
+        sel = np.hypot(samples[None, :, 0] - tips_l[:, 0:1], samples[None, :, 1] - tips_l[:, 1:2]) <= near_r
+        for k in np.flatnonzero(np.count_nonzero(sel, axis=1) >= 3):
+            dt[k] = median(samples[sel[k], 2])
+
+    def lift(pts, ds):  # triangulate all at once (elementwise: the same numbers as one by one)
+        if not len(pts):
+            return []
+        X = rig.triangulate(pts, ds)
+        return [X[k] if np.isfinite(d) else None for k, d in enumerate(ds)]
+
+    tips3 = lift(tips_l, dt)
+    vall3 = lift(vall_l, dvv)
     if normal is None:
         # fallback: a plane through the sparse points (palm centre, matched valleys and fingertips)
         from .pose import fit_plane

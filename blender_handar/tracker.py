@@ -26,7 +26,7 @@ import numpy as np
 from .filters import PoseFilter, PoseFilterParams, PostureHysteresis
 from .pose import orient_normal, palm_frame, ray_plane, unrectify_points
 from .depthseg import DepthSegmenter, OutlineHand, outline_hands  # noqa: F401  (OutlineHand, outline_hands re-exported)
-from .stereo import StereoRig, StereoSettings, associate, stereo_hand
+from .stereo import StereoRig, StereoSettings, associate, median, stereo_hand
 
 
 @dataclasses.dataclass
@@ -171,7 +171,7 @@ class _Track:
 
     def radius_m(self):
         """The hand's metric palm radius from its recent open, unobstructed views (None until seen)."""
-        return float(np.median(self.radii)) if self.radii and self.size_frames else None
+        return median(self.radii) if self.radii and self.size_frames else None
 
 
 def _order_fingertips(hand, tips3):
@@ -341,7 +341,7 @@ class Tracker:
         ref = tr.tips_ref if tr.tips_ref is not None else tr.tips_px
         if ref is not None and len(tips) >= 3 and len(tips) == len(ref[0]):
             d = np.linalg.norm(tips[:, None, :] - ref[0][None, :, :], axis=2).min(axis=1)
-            still = float(np.median(d)) <= self.settings.still_tips_r * ref[1]
+            still = median(d) <= self.settings.still_tips_r * ref[1]
         if not still:
             tr.spans.clear()
             tr.tips_ref = (tips, float(hand.palm_radius)) if len(tips) >= 3 else None
@@ -462,7 +462,7 @@ class Tracker:
                 tr.handedness = hd
             tr.posture = tr.hyst.update(m.hand.posture, float(getattr(m.hand, "confidence", 1.0)))
             if tr.areas and m.area_m2 and len(tr.areas) >= 3 and \
-                    m.area_m2 > st.merged_area * float(np.median(tr.areas)):
+                    m.area_m2 > st.merged_area * median(tr.areas):
                 m.merged = True  # the other hand (or something else) merged into this one's silhouette
             elif m.radius_m is not None:  # learn the hand's size from clean open views
                 tr.radii.append(float(m.radius_m))

@@ -86,3 +86,26 @@ def test_frame_shift_equals_grey_shift_of_the_quarter_grid():
         ref = grey_shift(cv2.cvtColor(np.ascontiguousarray(img[::4, ::4]), cv2.COLOR_BGR2YCrCb))
         assert frame_shift(img) == ref
     assert ref != (0.0, 0.0)
+
+
+def test_median_is_np_median():
+    import collections
+
+    from blender_handar.stereo import median
+
+    rng = np.random.default_rng(3)
+    for t in range(3000):
+        n = int(rng.integers(1, 70))
+        v = rng.normal(0, 10.0 ** int(rng.integers(-3, 3)), n)
+        if t % 7 == 0:
+            v = np.round(v)  # ties
+        if t % 11 == 0:
+            v[rng.integers(0, n)] = np.nan
+        if t % 13 == 0:
+            v = v.astype(np.float32)
+        if t % 17 == 0:
+            v = rng.integers(-50, 50, n)
+        for x in (v, list(v), collections.deque(v.tolist(), maxlen=80)):
+            a, b = float(np.median(x)), median(x)
+            assert a == b or (math.isnan(a) and math.isnan(b)), (t, a, b)
+    assert math.isnan(median([]))
