@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .pose import quat_mul, slerp
+from .pose import quat_mul, slerp, vnorm
 
 
 def _alpha(cutoff: float, dt: float) -> float:
@@ -56,7 +56,7 @@ class OneEuroFilter:
         dx = (x - self.x) / dt
         a_d = _alpha(self.p.d_cutoff, dt)
         self.dx = a_d * dx + (1 - a_d) * self.dx
-        speed = max(0.0, float(np.linalg.norm(self.dx)) - self.p.speed_floor)
+        speed = max(0.0, float(vnorm(self.dx)) - self.p.speed_floor)
         a = _alpha(self.p.min_cutoff + self.p.beta * speed, dt)
         self.x = a * x + (1 - a) * self.x
         return self.x.copy()
@@ -79,7 +79,7 @@ class OneEuroQuaternion:
 
     def __call__(self, q, t: float):
         q = np.asarray(q, np.float64)
-        q = q / np.linalg.norm(q)
+        q = q / vnorm(q)
         if self.q is None:
             self.q, self.raw, self.t = q.copy(), q.copy(), float(t)
             return self.q.copy()
@@ -92,13 +92,13 @@ class OneEuroQuaternion:
         rel = quat_mul(np.array([self.raw[0], -self.raw[1], -self.raw[2], -self.raw[3]]), q)  # raw^-1 * q
         if rel[0] < 0:
             rel = -rel
-        sin_half = float(np.linalg.norm(rel[1:]))
+        sin_half = float(vnorm(rel[1:]))
         angle = 2.0 * math.atan2(sin_half, rel[0])
         w = (rel[1:] / sin_half * angle / dt) if sin_half > 1e-12 else np.zeros(3)
         self.raw = q
         a_d = _alpha(self.p.d_cutoff, dt)
         self.w = a_d * w + (1 - a_d) * self.w
-        a = _alpha(self.p.min_cutoff + self.p.beta * max(0.0, float(np.linalg.norm(self.w)) - self.p.speed_floor), dt)
+        a = _alpha(self.p.min_cutoff + self.p.beta * max(0.0, float(vnorm(self.w)) - self.p.speed_floor), dt)
         self.q = slerp(self.q, q, a)
         return self.q.copy()
 

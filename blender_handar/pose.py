@@ -9,12 +9,32 @@ left frame ``x_rect = R1 @ x_left``; :func:`unrectify_pose` / :func:`unrectify_p
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+
+def vnorm(v):
+    """``vnorm(v)`` (the 2-norm of the flattened array) bit for bit: for float64 it is sqrt(v.v) with
+    numpy's own dot, as np.linalg.norm computes it, without its ~4 us of checks (other dtypes: np.linalg.norm)."""
+    x = np.asarray(v)
+    if x.dtype != np.float64:
+        return np.linalg.norm(x)
+    x = x.ravel()
+    return math.sqrt(x.dot(x))
+
+
+def cross3(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors bit for bit (the same products and differences, in float64), without its
+    ~15 us of axis handling."""
+    a0, a1, a2 = (float(v) for v in np.asarray(a, np.float64).reshape(3))
+    b0, b1, b2 = (float(v) for v in np.asarray(b, np.float64).reshape(3))
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, np.float64)
-    n = np.linalg.norm(v)
+    n = vnorm(v)
     if not np.isfinite(n) or n < 1e-12:
         raise ValueError("zero-length vector")
     return v / n
@@ -38,7 +58,7 @@ def palm_frame(origin, normal, towards_middle) -> np.ndarray:
     z = _unit(normal)
     y = np.asarray(towards_middle, np.float64).reshape(3)
     y = _unit(y - np.dot(y, z) * z)
-    x = np.cross(y, z)
+    x = cross3(y, z)
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, o
     return T
@@ -130,7 +150,7 @@ def quat_from_matrix(R) -> np.ndarray:
         else:
             s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
             q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s])
-    q /= np.linalg.norm(q)
+    q /= vnorm(q)
     return q if q[0] >= 0 else -q
 
 
@@ -163,7 +183,7 @@ def slerp(a, b, t: float) -> np.ndarray:
         b, d = -b, -d
     if d > 0.9995:
         q = a + t * (b - a)
-        return q / np.linalg.norm(q)
+        return q / vnorm(q)
     th = np.arccos(d)
     return (np.sin((1 - t) * th) * a + np.sin(t * th) * b) / np.sin(th)
 

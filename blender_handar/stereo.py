@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from .errors import HandARError
+from .pose import cross3, vnorm
 
 
 @dataclasses.dataclass
@@ -746,7 +747,7 @@ def plane_from_disparity(rig: StereoRig, coef):
     # plane n.X = k with X = Z ((u-cx)/f, (v-cy)/fy, 1): 1/Z = (n_x (u-cx)/f + n_y (v-cy)/fy + n_z) / k
     # => (A, B', C) = fB/k (n_x/f, n_y/fy, n_z)
     n = np.array([A * rig.f, Bv * rig.fy, C], np.float64)
-    norm = np.linalg.norm(n)
+    norm = vnorm(n)
     if norm < 1e-12 or C <= 0:
         return None
     n /= norm
@@ -760,7 +761,7 @@ def _hand_axis(rig: StereoRig, hand, pl, radius, settings=None):
     tip = np.asarray(hand.palm_center, np.float64) + 10.0 * d
     pts = rig.rectify_points("left", np.array([hand.palm_center, tip]))
     v = pts[1] - pts[0]
-    n = np.linalg.norm(v)
+    n = vnorm(v)
     direction = v / n if n > 1e-9 else np.array([0.0, -1.0])
     exclude = []
     ti = getattr(hand, "thumb_index", None)
@@ -771,7 +772,7 @@ def _hand_axis(rig: StereoRig, hand, pl, radius, settings=None):
         lat = abs(float((t - pc) @ np.array([-direction[1], direction[0]])))
         alg = float((t - pc) @ direction)
         st = settings if settings is not None else StereoSettings()
-        L = float(np.linalg.norm(t - pc))
+        L = float(vnorm(t - pc))
         if st.thumb_to_r and lat >= st.thumb_min_lateral_r * radius and alg < st.thumb_max_along_r * radius \
                 and L > st.thumb_to_r * radius:
             # a thumb sticking out sideways near the palm (a full thumb, e.g. with the depth band on the left of
@@ -812,17 +813,17 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: flo
     P = _on_plane(rig, cnt, center, normal)  # the outline on the palm plane
     if P is None:
         return center
-    across = np.cross(axis, normal)
-    across /= max(np.linalg.norm(across), 1e-12)
+    across = cross3(axis, normal)
+    across /= max(vnorm(across), 1e-12)
     s = (P - center) @ axis
     t = (P - center) @ across
-    s2, t2 = np.roll(s, -1), np.roll(t, -1)
+    s2, t2 = np.concatenate([s[1:], s[:1]]), np.concatenate([t[1:], t[:1]])  # np.roll(-1)
     sc = np.array([-0.4, -0.2, 0.0, 0.2, 0.4])[:, None] * r3       # (5, 1) lines across the palm
     cross = (s - sc) * (s2 - sc) < 0                                 # (5, n) outline edges crossing them
     ds = np.where(cross, s2 - s, 1.0)
     tc = np.where(cross, t + (sc - s) / ds * (t2 - t), np.nan)
-    a = np.nanmin(np.where(tc > 0, tc, np.inf), axis=1)             # the nearest crossing on either side
-    b = np.nanmax(np.where(tc < 0, tc, -np.inf), axis=1)
+    a = np.where(tc > 0, tc, np.inf).min(axis=1)                    # the nearest crossing on either side
+    b = np.where(tc < 0, tc, -np.inf).max(axis=1)                   # (no NaN left: min/max = nanmin/nanmax)
     width = a - b
     ok = np.isfinite(width) & (width >= 1.6 * r3) & (width <= max_width * r3)
     mids = 0.5 * (a[ok] + b[ok])
@@ -844,9 +845,9 @@ def _span(rig, samples, cnt, direction, plane):
     T = ray_plane(rig.ray(top2), point, normal)
     T2 = ray_plane(rig.ray(top2 - 10.0 * direction), point, normal)
     B = ray_plane(rig.ray(cnt[int(np.argmin(cnt @ direction))]), point, normal)
-    if T is None or T2 is None or B is None or np.linalg.norm(T - T2) < 1e-9:
+    if T is None or T2 is None or B is None or vnorm(T - T2) < 1e-9:
         return None, None
-    axis = (T - T2) / np.linalg.norm(T - T2)
+    axis = (T - T2) / vnorm(T - T2)
     P = _on_plane(rig, samples, point, normal)
     if P is None:
         return None, None
@@ -963,8 +964,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
         # +Y on the plane: the detector's wrist->fingers direction lifted onto the palm plane
         direction, _ = _hand_axis(rig, hl, pl, scale_r)
         far = ray_plane(rig.ray(np.asarray(pl) + direction * scale_r), center, normal)
-        if far is not None and np.linalg.norm(far - center) > 1e-6:
-            axis = (far - center) / np.linalg.norm(far - center)
+        if far is not None and vnorm(far - center) > 1e-6:
+            axis = (far - center) / vnorm(far - center)
         is_open = getattr(hl, "posture", None) == "open"
         if axis is not None and settings.center_from_tip_r and (is_open or (anchor and prior_center is not None)):
             # the distance-transform centre of a silhouette slides along the hand with the wrist and the finger

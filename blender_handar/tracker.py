@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from .filters import PoseFilter, PoseFilterParams, PostureHysteresis
-from .pose import orient_normal, palm_frame, ray_plane, unrectify_points
+from .pose import orient_normal, palm_frame, ray_plane, unrectify_points, vnorm
 from .depthseg import DepthSegmenter, OutlineHand, outline_hands  # noqa: F401  (OutlineHand, outline_hands re-exported)
 from .stereo import StereoRig, StereoSettings, associate, median, stereo_hand
 
@@ -183,7 +183,7 @@ def _order_fingertips(hand, tips3):
         pts = np.asarray(hand.fingertips, np.float64).reshape(-1, 2)
         others = [i for i in idx if i != ti]
         t = pts[ti]
-        others.sort(key=lambda i: np.linalg.norm(pts[i] - t))
+        others.sort(key=lambda i: vnorm(pts[i] - t))
         idx = [ti] + others
     return [tips3[i] for i in idx]
 
@@ -295,18 +295,18 @@ class Tracker:
             t2 = time.perf_counter()
             meas = [m for m in (self._measure(sh) for sh in stereo) if m is not None]
             for a in meas:  # a hand's size is learnt from open views with no other hand close by
-                if a.radius_m is not None and any(float(np.linalg.norm(a.center - b.center)) <= 0.15
+                if a.radius_m is not None and any(float(vnorm(a.center - b.center)) <= 0.15
                                                   for b in meas if b is not a):
                     a.radius_m = None
             if self.segmenter is not None and self.segmenter.last_cached and ms is not None:
                 # a pair segmented with an earlier pair's depth gate sees a hand entering the view only in part
                 # (cut by the stale gate): such pairs only update the hands already tracked, they start none
-                meas = [m for m in meas if any(tr.position is not None and float(np.linalg.norm(
+                meas = [m for m in meas if any(tr.position is not None and float(vnorm(
                     m.center - tr.position)) <= self.settings.match_gate_m for tr in self.tracks)]
             # the next pair may reuse this pair's depth when hands were found and none are close to each other
             # (the pointer touching the anchor is split by fresh depth only)
             self._had_hands = bool(meas) and all(
-                float(np.linalg.norm(a.center - b.center)) > 0.15 for i, a in enumerate(meas) for b in meas[i + 1:])
+                float(vnorm(a.center - b.center)) > 0.15 for i, a in enumerate(meas) for b in meas[i + 1:])
             t3 = time.perf_counter()
             self._left_img = left
             hands = self._update(meas, float(t))
@@ -326,7 +326,7 @@ class Tracker:
         for tr in self.tracks:
             if tr.last is None or tr.last_seen is None or self._now - tr.last_seen > self.settings.hold_s:
                 continue
-            d = float(np.linalg.norm(p - np.asarray(tr.px, np.float64)))
+            d = float(vnorm(p - np.asarray(tr.px, np.float64)))
             if d < best_d:
                 best, best_d = tr, d
         return best
@@ -385,7 +385,7 @@ class Tracker:
                 except ValueError:
                     pose = None
         if normal is None:
-            normal = -center / max(np.linalg.norm(center), 1e-9)  # unknown: towards the camera
+            normal = -center / max(vnorm(center), 1e-9)  # unknown: towards the camera
         fingertips = [p for p in _order_fingertips(hand, tips) if p is not None]
         learn = sh.radius_m if getattr(hand, "posture", None) == "open" and sh.plane_normal is not None else None
         zf = float(sh.palm_center[2]) / float(rig.f)
@@ -411,7 +411,7 @@ class Tracker:
         if X is None:
             return None
         v = X - sh.palm_center
-        return v if np.linalg.norm(v) > 1e-6 else None
+        return v if vnorm(v) > 1e-6 else None
 
     # --- over time ---------------------------------------------------------------------------------------------
     def _update(self, meas: list, t: float) -> list:
@@ -424,7 +424,7 @@ class Tracker:
         cost = {}
         for ti, tr in enumerate(self.tracks):
             for mi, m in enumerate(meas):
-                d = float(np.linalg.norm(m.center - tr.position))
+                d = float(vnorm(m.center - tr.position))
                 if d <= st.match_gate_m:
                     cost[ti, mi] = d + (st.posture_switch_cost_m if m.hand.posture != tr.posture else 0.0)
         assign = {}
@@ -548,7 +548,7 @@ class Tracker:
         if m.pose is None or tr.raw_pose is None or dt > 2 * st.hold_s:
             return False
         P, Q = np.asarray(m.pose), tr.raw_pose
-        return (float(np.linalg.norm(P[:3, 3] - Q[:3, 3])) <= st.consistent_m + 0.1 * dt
+        return (float(vnorm(P[:3, 3] - Q[:3, 3])) <= st.consistent_m + 0.1 * dt
                 and float(P[:3, 2] @ Q[:3, 2]) >= math.cos(math.radians(st.consistent_deg))
                 and float(P[:3, 1] @ Q[:3, 1]) >= math.cos(math.radians(st.consistent_deg)))
 

@@ -109,3 +109,20 @@ def test_median_is_np_median():
             a, b = float(np.median(x)), median(x)
             assert a == b or (math.isnan(a) and math.isnan(b)), (t, a, b)
     assert math.isnan(median([]))
+
+
+def test_vnorm_and_cross3_are_numpy_s():
+    from blender_handar.pose import cross3, vnorm
+
+    rng = np.random.default_rng(4)
+    for _ in range(5000):
+        a = rng.normal(0, 10.0 ** int(rng.integers(-6, 4)), 3)
+        b = rng.normal(0, 10.0 ** int(rng.integers(-6, 4)), 3)
+        assert np.array_equal(cross3(a, b), np.cross(a, b))
+        v = rng.normal(0, 10.0 ** int(rng.integers(-6, 4)), int(rng.integers(1, 7)))
+        assert vnorm(v) == np.linalg.norm(v)
+    m = rng.normal(size=(4, 4))
+    assert vnorm(m) == np.linalg.norm(m)
+    f32 = rng.normal(size=5).astype(np.float32)
+    assert vnorm(f32) == np.linalg.norm(f32)
+    assert np.array_equal(cross3([1, 0, 0], [0, 1, 0]), [0.0, 0.0, 1.0])
