@@ -32,3 +32,15 @@ def test_bench_profile_lists_the_most_expensive_functions(handar):
     assert len(prof) == 5 and all(p["calls"] >= 1 and p["cum_ms_per_pair"] >= p["own_ms_per_pair"] >= 0 for p in prof)
     assert [p["own_ms_per_pair"] for p in prof] == sorted((p["own_ms_per_pair"] for p in prof), reverse=True)
     assert "cProfile" in r.stderr
+
+
+def test_bench_splits_depth_and_reused_pairs(handar):
+    import json
+
+    r = handar("bench", "--frames", "7", "--warmup", "2", "--json")
+    assert r.returncode == 0, r.stderr
+    ds = json.loads(r.stdout)["depth_split"]
+    # tracking one hand: the disparity map is recomputed every depth_interval (3) pairs, reused in between
+    assert ds["depth"]["pairs"] + ds["reused"]["pairs"] == 7
+    assert 2 <= ds["depth"]["pairs"] <= 3 and ds["reused"]["pairs"] >= 4
+    assert ds["depth"]["segment_ms_mean"] > 0 and ds["reused"]["segment_ms_mean"] > 0

@@ -245,7 +245,7 @@ def run(args) -> int:
            "stage_cpu_ms_estimate": stage_cpu, "repeats": args.repeat,
            "pairs_per_second_runs": [1000.0 / float(np.mean(r["totals"])) for r in runs],
            "pairs_per_cpu_second_best": 1000.0 / cpu_best,
-           "load_average": [round(v, 2) for v in load0]}
+           "load_average": [round(v, 2) for v in load0], "depth_split": _depth_split(best)}
     if args.profile > 0:
         out["profile"] = _profile(Tracker(calib, TrackerSettings()), pairs, args.frames, args.warmup, args.profile)
     if args.json:
@@ -257,6 +257,12 @@ def run(args) -> int:
         print(f"{'total':<10} {out['total_ms_median']:>10.3f} {total_mean:>10.3f} {'':>7} {cpu_mean:>8.3f}")
         print(f"{'cpu':<10} {out['cpu_ms_median']:>10.3f} {out['cpu_ms_mean']:>10.3f}   (this thread's CPU time; "
               f"'cpu ms' per stage = its share of the wall time x the CPU time)")
+        ds = out["depth_split"]
+        if ds["depth"]["pairs"] and ds["reused"]["pairs"]:
+            print(f"segment on the {ds['depth']['pairs']} pairs with a fresh disparity map (SGBM): "
+                  f"{ds['depth']['segment_ms_mean']:.3f} ms mean (pair {ds['depth']['total_ms_mean']:.3f}); on the "
+                  f"{ds['reused']['pairs']} that reused one: {ds['reused']['segment_ms_mean']:.3f} "
+                  f"(pair {ds['reused']['total_ms_mean']:.3f})")
         runs_txt = ""
         if args.repeat > 1:
             runs_txt = " (runs: " + ", ".join(f"{v:.0f}" for v in out["pairs_per_second_runs"]) + " wall)"
@@ -304,6 +310,7 @@ def _time_run(tracker, pairs, frames: int, warmup: int) -> dict:
     stages = ["rectify", "segment", "features", "stereo", "pose", "filter"]
     acc = {k: [] for k in stages}
     totals, cpus, found = [], [], 0
+    depth = []  # per pair: the segmenter recomputed the disparity map (SGBM) for it (else it reused an earlier one)
     dt_period = 1.0 / 30.0
     for k in range(warmup + frames):
         left, right, _ = pairs[k % len(pairs)]
@@ -318,7 +325,24 @@ def _time_run(tracker, pairs, frames: int, warmup: int) -> dict:
             for s in stages:
                 acc[s].append(res.timings.get(s, 0.0))
             found += any(hh.camera_from_palm is not None for hh in res.hands)
-    return {"stages": acc, "totals": totals, "cpus": cpus, "found": found}
+            seg = getattr(tracker, "segmenter", None)
+            depth.append(seg is not None and not seg.last_cached)
+    return {"stages": acc, "totals": totals, "cpus": cpus, "found": found, "depth": depth}
+
+
+def _depth_split(run) -> dict:
+    """Mean segment and total wall ms of the pairs with a fresh disparity map (SGBM, colour model: every
+    ``depth_interval``-th pair while tracking) and of those that reused one: where the segment stage's mean
+    exceeds its median."""
+    import numpy as np
+
+    d = np.asarray(run["depth"], bool)
+    seg, tot = np.asarray(run["stages"]["segment"]), np.asarray(run["totals"])
+    out = {}
+    for name, sel in (("depth", d), ("reused", ~d)):
+        out[name] = {"pairs": int(sel.sum()), "segment_ms_mean": float(seg[sel].mean()) if sel.any() else None,
+                     "total_ms_mean": float(tot[sel].mean()) if sel.any() else None}
+    return out
 
 
 def truth_hands(calib, truth, posture="open", right_offset_px=0.0):
