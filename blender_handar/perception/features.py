@@ -30,7 +30,13 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    (b) A block of touching fingers: when the body reaches more than ``BLOCK_START`` + ``BLOCK_LEN`` r from c along
    the finger direction (and at least ``BLOCK_VS_TIPS`` of the farthest separate fingertip's distance), the part
    beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) (1-4)
-   - unless it is wider than ``1 / BLOCK_ELONG`` times its length (a fist's knuckles seen from the front). A
+   - unless it is wider than ``1 / BLOCK_ELONG`` times its length (a fist's knuckles seen from the front).
+   Second look: fingers held together widen the top of the palm, so the palm circle can sit at the knuckles and
+   the block then reaches less than ``BLOCK_LEN`` r beyond ``BLOCK_START``; when the arm enters the picture with a
+   clear wrist far below the circle (the first slice narrower than ``WRIST_DROP`` palm widths, the forearm staying
+   that narrow and reaching the border), the palm ends ``PALM_FROM_WRIST`` r above that wrist instead (at most
+   ``KNUCKLE_SHIFT`` r lower); the block found from there counts by its width over ``KNUCKLE_BASE`` of its length
+   (the fingers' full width above the knuckles) and must be narrower than ``KNUCKLE_NARROW`` palm widths. A
    block reaching beyond ``BLOCK_FAR`` r from a circle within ``BLOCK_NEAR_ENTRY`` r of the arm's entry means the
    circle sits on a forearm wider than the hand: the hand is analysed again from the widest point near the
    block's far end (kept when fingers stand out from there).
@@ -78,6 +84,10 @@ BLOCK_FAR = 3.8     # a block reaching farther than this from the palm centre is
 BLOCK_NEAR_ENTRY = 2.0  # ... when that circle lies this near the arm's entry (the forearm is widest near the camera)
 BLOCK_RELOCATE = 1.6  # ... the palm is then the widest point within this many r of the block's far end
 BLOCK_PALM_MIN = 0.4  # ... when it is at least this wide (x the forearm circle's radius)
+KNUCKLE_SHIFT = 1.0  # the palm's end moves down by at most this (r) when the wrist lies far below the circle
+KNUCKLE_BASE = (0.0, 0.5)  # ... that block counts by its width over this part of its length from its base
+KNUCKLE_NARROW = 0.85  # ... and when its middle is narrower than this many palm widths (2 r)
+WRIST_DROP = 0.75    # ... the wrist: the first slice below the palm narrower than this many palm widths (2 r)
 BLOCK_ELONG = 0.75   # ... and is at least this many times as long (beyond BLOCK_START) as it is wide
 BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate fingertip's distance
 WRIST_FINGERS = 3    # without an arm entry, this many clear fingers tell the wrist direction (opposite them)
@@ -494,6 +504,30 @@ def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
     return -_unit(mean)
 
 
+def _wrist_drop(m: np.ndarray, along: np.ndarray, r: float, t_entry: float):
+    """Distance (px along the wrist direction from the circle's centre) of the wrist below a palm circle that sits
+    high: the first 0.1 r slice 0.6-3.5 r towards the arm narrower than WRIST_DROP palm widths (2 r) after which the
+    forearm stays that narrow (median of the slices up to 1.5 r further) and goes on at least 1 r to where it
+    enters the picture (``t_entry``, px along the same axis). None without such a wrist (no arm entering the
+    picture, an arm as wide as the hand, the end of the blob)."""
+    step = 0.1 * r
+    t = along[m > 0]
+    t = t[(t >= 0.6 * r) & (t < 5.1 * r)]
+    if len(t) < 10:
+        return None
+    hist = np.bincount(((t - 0.6 * r) / step).astype(np.intp), minlength=45)[:45] / step
+    lim = WRIST_DROP * 2.0 * r
+    narrow = np.nonzero(hist[:30] < lim)[0]
+    if not len(narrow):
+        return None
+    i = int(narrow[0])
+    ti = 0.6 * r + (i + 0.5) * step
+    beyond = hist[i:i + 15]
+    if t_entry - ti < 1.0 * r or np.median(beyond) >= lim or beyond.min() < 0.4 * r:
+        return None
+    return ti
+
+
 def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     """Distance (px, along the wrist direction from the palm circle's centre) of the wrist: the narrowest slice
     of the hand 0.6-2.4 r towards the arm, when it is clearly narrower than the palm and the arm continues beyond
@@ -705,29 +739,63 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     # 3b. a block of fingers held together: the body reaching far beyond the palm along the hand axis; it counts
     # by the width it spans
     proj = -along  # towards the fingers
-    bsel = (body > 0) & handside & (proj >= BLOCK_START * r)
+    b0 = BLOCK_START * r
     block = None
-    if bsel.any():
+    reach = width = tdrop = None
+    for second in (False, True):
+        if second:
+            # a block too short from the circle gets a second look when the circle sits high, near the knuckles
+            # (fingers held together widen the top of the palm) and the arm entering the picture has a clear wrist
+            # far below it: the palm then ends PALM_FROM_WRIST r above that wrist (the first slice narrower than
+            # WRIST_DROP palm widths), at most KNUCKLE_SHIFT r lower than BLOCK_START r above c
+            if block is not None or entry is None or reach is None or reach >= (BLOCK_START + BLOCK_LEN) * r \
+                    or reach < (BLOCK_START + BLOCK_LEN - KNUCKLE_SHIFT) * r:
+                break
+            # (cheap test first: the hand must still be WRIST_DROP palm widths wide where the wrist would have to
+            # be at least for the block to reach BLOCK_LEN r)
+            t_min = PALM_FROM_WRIST * r + (BLOCK_START + BLOCK_LEN) * r - reach
+            q = np.arange(-2.5 * r, 2.5 * r, 1.0)
+            qx = np.rint(c[0] + wdir[0] * t_min - wdir[1] * q).astype(np.intp)
+            qy = np.rint(c[1] + wdir[1] * t_min + wdir[0] * q).astype(np.intp)
+            ok_ = (qx >= 0) & (qx < W) & (qy >= 0) & (qy < H)
+            if np.count_nonzero(m[qy[ok_], qx[ok_]]) < WRIST_DROP * 2.0 * r:
+                break
+            tdrop = _wrist_drop(m, along, r, float((entry[1] - c) @ wdir))
+            shift = 0.0 if tdrop is None else min(tdrop - PALM_FROM_WRIST * r, KNUCKLE_SHIFT * r)
+            if shift <= 0.0:
+                break
+            b0 = BLOCK_START * r - shift
+        bsel = (body > 0) & handside & (proj >= b0)
+        if not bsel.any():
+            break
         by, bx = np.nonzero(bsel)
         bp = proj[by, bx]
         reach = float(bp.max())
         far_tip = max((f_["dtip"] for f_ in fingers), default=0.0)
         # (a block far shorter than the separate fingers is the base they grow from: a long palm, curled fingers)
-        if reach >= (BLOCK_START + BLOCK_LEN) * r and reach >= BLOCK_VS_TIPS * far_tip:
+        if reach >= b0 + BLOCK_LEN * r and reach >= BLOCK_VS_TIPS * far_tip:
             # width measured over the middle of the block (away from the knuckles and the rounded tips)
-            lo, hi = BLOCK_START * r + 0.25 * (reach - BLOCK_START * r), reach - 0.25 * (reach - BLOCK_START * r)
+            lo, hi = b0 + 0.25 * (reach - b0), reach - 0.25 * (reach - b0)
             mid = (bp >= lo) & (bp <= hi)
             width = float(mid.sum()) / max(hi - lo, 1.0)
-            nb = min(max(round(width / (GROUP_WIDTH * r)), 1), 4)
+            wn = width
+            if second:
+                # (from the knuckle line the wrist implies, the block's lower part holds the fingers at full width;
+                # they taper and the little finger ends first)
+                lo2, hi2 = b0 + KNUCKLE_BASE[0] * (reach - b0), b0 + KNUCKLE_BASE[1] * (reach - b0)
+                wn = max(width, float(((bp >= lo2) & (bp <= hi2)).sum()) / max(hi2 - lo2, 1.0))
+            nb = min(max(round(wn / (GROUP_WIDTH * r)), 1), 4)
         else:
             width = None
-        if width is not None and reach - BLOCK_START * r >= BLOCK_ELONG * width:
+        if width is not None and second and width > KNUCKLE_NARROW * 2.0 * r:
+            width = None   # (from that lower start, a "block" as wide as the palm is the palm itself)
+        if width is not None and reach - b0 >= BLOCK_ELONG * width:
             # (a part beyond the palm wider than it is long is the knuckles of a fist seen from the front)
             rbx, rby = bx - c[0], by - c[1]
             dcb = np.hypot(rbx, rby)
             i = int(np.argmax(dcb))
             block = {"n": nb, "tip": np.array([bx[i], by[i]], np.float64), "dtip": float(dcb[i]),
-                     "len": reach - BLOCK_START * r, "width": width, "kind": "block",
+                     "len": reach - b0, "width": width, "count_width": wn, "kind": "block",
                      "angle": _ang(fdir, np.array([rbx[i], rby[i]])), "pts": (bx, by, rbx, rby, dcb)}
             fingers.append(block)
             if force is None and block["dtip"] > BLOCK_FAR * r and entry is not None \
@@ -871,5 +939,10 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                                  f_["kind"]) for f_ in fingers],
                     "circle_center": tuple(c + off), "entry": None if entry is None else tuple(entry[1] + off),
                     "area_ratio": area0 / (math.pi * r * r), "hole_frac": hole_frac, "mask": hand_m,
+                    "block_reach": None if reach is None else round(reach / r, 2),
+                    "block_width": None if width is None else round(width / r, 2),
+                    "block_count_width": None if block is None else round(block["count_width"] / r, 2),
+                    "wrist_along": None if tw is None else round(tw / r, 2),
+                    "wrist_drop": None if tdrop is None else round(tdrop / r, 2), "block_start": round(b0 / r, 2),
                     "offset": (ox, oy)}
     return hand
