@@ -126,3 +126,20 @@ def test_vnorm_and_cross3_are_numpy_s():
     f32 = rng.normal(size=5).astype(np.float32)
     assert vnorm(f32) == np.linalg.norm(f32)
     assert np.array_equal(cross3([1, 0, 0], [0, 1, 0]), [0.0, 0.0, 1.0])
+
+
+def test_cc_stats_uint16_labels_equal_int32():
+    from blender_handar.depthseg import cc_stats
+
+    rng = np.random.default_rng(6)
+    for _ in range(150):
+        h, w = int(rng.integers(3, 200)), int(rng.integers(3, 250))
+        m = (cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), float(rng.uniform(0.5, 4)))
+             > rng.uniform(0.45, 0.55)).astype(np.uint8) * 255
+        m[0, 0] = 0  # a background pixel (an all-foreground image has a NaN background centroid)
+        for conn in (4, 8):
+            a = cv2.connectedComponentsWithStats(m, connectivity=conn)
+            b = cc_stats(m, conn)
+            assert a[0] == b[0]
+            for x, y in zip(a[1:], b[1:]):
+                assert np.array_equal(x, y)
