@@ -3,6 +3,7 @@
     .venv/bin/python tools/bench_perception.py                  # everything (real photos + LOO, silhouettes, speed)
     .venv/bin/python tools/bench_perception.py --only real --sheet /tmp/sheet.png
     .venv/bin/python tools/bench_perception.py --only sil --sil-step 1
+    .venv/bin/python tools/bench_perception.py --only dark       # the real photos under-exposed (gain, backlit)
     .venv/bin/python tools/bench_perception.py --only synth --synth-root /tmp/handar/data
 
 Real photos (tests/data/real_hands, one hand each): a photo is right when a reported hand matches the labelled
@@ -51,12 +52,45 @@ def face_regions(img) -> list:
     return out
 
 
-def eval_real(model_for=None, label="bundled", sheet=None, verbose=False) -> dict:
+DARK_VARIANTS = {
+    # name: (description, transform(img, rng) -> img); every variant ends with sensor noise and a JPEG round trip
+    # (quality 80) so that the chroma of the dark pixels is quantised as in a real under-exposed capture
+    "gain 0.35": "every pixel x0.35 (exposure set for a scene 3x brighter)",
+    "backlit (Y^2)": "luminance Y -> 255 (Y/255)^2, colour ratios kept: mid tones (the hand) dark, bright parts "
+                     "(windows, lamps, walls) stay bright",
+}
+DARK_SKIP_MEAN_Y = 80.0  # photos already darker than this (the two real dark photos) are not darkened again
+
+
+def darken(img: np.ndarray, variant: str, seed: int = 0) -> np.ndarray:
+    """An honestly under-exposed version of a real photo: an exposure change (all channels scaled alike, so that
+    chroma shrinks with luminance as in a real under-exposed capture), sensor noise (sigma 1.5 levels) and a JPEG
+    round trip at quality 80 (re-quantised chroma)."""
+    f = img.astype(np.float32)
+    if variant == "gain 0.35":
+        f *= 0.35
+    elif variant == "backlit (Y^2)":
+        y = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(np.float32)
+        g = np.maximum(y, 1.0) / 255.0  # Y' / Y = Y / 255
+        f *= g[..., None]
+    else:
+        raise ValueError(variant)
+    f += np.random.default_rng(seed).normal(0.0, 1.5, f.shape).astype(np.float32)
+    out = np.clip(f + 0.5, 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, 80])
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+def eval_real(model_for=None, label="bundled", sheet=None, verbose=False, variant=None) -> dict:
     rows = read_labels()
     res = []
     tiles = []
-    for r in rows:
+    for i, r in enumerate(rows):
         img = cv2.imread(str(REAL / "images" / r["file"]))
+        if variant is not None:
+            if float(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).mean()) < DARK_SKIP_MEAN_Y:
+                continue
+            img = darken(img, variant, seed=i)
         model = model_for(r) if model_for else None
         det = HandDetector(skin_model=SkinModel(model=model) if model is not None else None)
         hands = det.detect(img)
@@ -134,6 +168,20 @@ def eval_textbook() -> dict:
         x0, y0, x1, y1 = r["box"]
         ok += bool(loc is not None and x0 <= loc[0] <= x1 and y0 <= loc[1] <= y1 and n == r["count"])
     return {"n": len(rows), "ok": ok}
+
+
+def print_dark(results: list) -> None:
+    print(f"\n## Darkened real photos (the real photos with mean grey >= {DARK_SKIP_MEAN_Y:.0f}, under-exposed by "
+          f"tools/bench_perception.py:darken, noise + JPEG q80)\n")
+    for k, v in DARK_VARIANTS.items():
+        print(f"* {k}: {v}")
+    print()
+    print(table(["variant", "skin model", "hand found", "finger count", "grab/point/open", "false hands",
+                 "faces reported"],
+                [[r["variant"], r["label"], f"{r['found']}/{r['n']}",
+                  f"{r['count_acc'] * 100:.1f} % ({round(r['count_acc'] * r['n'])}/{r['n']})",
+                  f"{r['posture_acc'] * 100:.1f} % ({round(r['posture_acc'] * r['posture_n'])}/{r['posture_n']})",
+                  r["fp"], r["face_fp"]] for r in results]))
 
 
 def print_real(results: list) -> None:
@@ -334,14 +382,14 @@ def bench_speed(n_repeat: int = 5) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="hand perception benchmark")
-    ap.add_argument("--only", choices=("real", "loo", "sil", "synth", "speed"), action="append")
+    ap.add_argument("--only", choices=("real", "loo", "dark", "sil", "synth", "speed"), action="append")
     ap.add_argument("--sil-step", type=int, default=1, help="use every N-th silhouette")
     ap.add_argument("--synth-root", default="/tmp/handar/data")
     ap.add_argument("--sheet", help="write a contact sheet of the real-photo overlays (bundled model)")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--json", help="also write the numbers as JSON")
     a = ap.parse_args(argv)
-    only = set(a.only or ("real", "loo", "sil", "synth", "speed"))
+    only = set(a.only or ("real", "loo", "dark", "sil", "synth", "speed"))
     summary = {}
     print("# HandAR perception benchmark\n")
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
@@ -358,6 +406,15 @@ def main(argv=None) -> int:
               f"on {tb['ok']}/{tb['n']} photos ({100 * tb['ok'] / tb['n']:.1f} %)")
         summary["textbook"] = tb
         summary["real"] = [{k: v for k, v in r.items() if k != "rows"} for r in res]
+    if "dark" in only:
+        res = []
+        for v in DARK_VARIANTS:
+            for lab, mf in (("bundled", None), ("leave-one-out", loo_model_for())):
+                r = eval_real(mf, label=lab, verbose=a.verbose, variant=v)
+                r["variant"] = v
+                res.append(r)
+        print_dark(res)
+        summary["dark"] = [{k: v for k, v in r.items() if k != "rows"} for r in res]
     if "sil" in only:
         r = eval_sil(a.sil_step)
         print_sil(r)

@@ -22,13 +22,17 @@ import numpy as np
 from . import posture as _posture
 from .faces import detect_faces
 from .features import Hand, analyse_mask
-from .skin import SkinModel, shifted_ycc, to_bgr8
+from .skin import SkinModel, exposed_ycc, exposure_gain, shifted_ycc, to_bgr8
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
 FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this, for hand-SHAPED blobs only
 FINGER_BRIDGE = 1.0   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
 RELEARN = 2       # passes of per-image colour re-learning from an unsure first look's hands (0: off)
+DARK_MAX_HANDS = 1  # an under-exposed picture (skin.EXPOSURE_BELOW) reports at most this many hands: its mask is
+# noisier, and the second blobs it offers were shirts, forearms and faces (darkened photos: 4 of 4 false hands)
+DARK_EDGE = 1.5     # under-exposed picture: a palm whose centre is within this x palm radius of the image border is
+# not reported (a forearm's lit edge at the border read as a three-finger hand in 25_pic00006)
 RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
 RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look's pixels and grow by <= [1] x
 RELEARN_MOVE = 1.0  # x palm radius: how far a re-learnt palm centre may lie from the first look's
@@ -113,6 +117,8 @@ class HandDetector:
         self.fallback_ratio = FALLBACK_RATIO  # 0: no second look at a lower threshold when nothing is found
         self.finger_bridge = FINGER_BRIDGE  # 0: keep touching hands as one blob
         self.bridge_width = BRIDGE_WIDTH  # 0: do not cut thin strands between solid skin pieces
+        self.exposure = True  # normalise the exposure of under-exposed pictures before the chroma model
+        self._exposure_gamma = 1.0  # tone-curve exponent used on the last picture (1.0: well exposed, untouched)
         self._frame = 0
         self._gray = None
         self._faces_small: list = []
@@ -163,8 +169,13 @@ class HandDetector:
     def probability(self, image, faces_small=None) -> tuple:
         """(skin probability uint8 at work resolution, small BGR, scale, faces at work resolution)."""
         bgr, small, s = self._prepare(image)
-        ycc = shifted_ycc(small)
-        faces = self._faces(small, single=False) if faces_small is None else faces_small
+        if self.exposure:
+            ycc, self._exposure_gamma = exposed_ycc(small)
+        else:
+            ycc, self._exposure_gamma = shifted_ycc(small), 1.0
+        # (an under-exposed picture: the cascade looks at the exposure-normalised luminance)
+        faces = self._faces(small if self._exposure_gamma >= 1.0 else np.ascontiguousarray(ycc[..., 0]),
+                            single=False) if faces_small is None else faces_small
         if faces and self.adapt:
             fm = np.zeros(small.shape[:2], np.uint8)
             for (x, y, w, h) in faces[:1]:
@@ -339,6 +350,11 @@ class HandDetector:
                 return 0.0, "face"
             if fx + 0.1 * fw <= cx <= fx + 0.9 * fw and fy + fh <= cy <= fy + 1.9 * fh and hand.extended_fingers < 4:
                 return 0.0, "neck (under a face)"
+        if not trusted and DARK_EDGE > 0 and self._exposure_gamma < 1.0:
+            # under-exposed picture: a palm cut by the image border (its centre within DARK_EDGE palm radii of it)
+            # is too unsure to report - an arm's edge or a face's cheek at the border reads as a palm in the noise
+            if min(cx, cy, iw - 1 - cx, ih - 1 - cy) < DARK_EDGE * r:
+                return 0.0, "under-exposed: palm cut by the border"
         ar = hand.details.get("area_ratio", 2.0)
         dark = hand.details.get("dark_above", 0.0)
         frag = hand.details.get("frag", 0.0)
@@ -417,7 +433,7 @@ class HandDetector:
         cands.sort(key=lambda hd: -hd.area * hd.score * (1.5 if hd.extended_fingers > 0 else 1.0))
         out = cands[:1]
         for hd in cands[1:]:
-            if len(out) >= self.max_hands:
+            if len(out) >= (self.max_hands if self._exposure_gamma >= 1.0 else min(self.max_hands, DARK_MAX_HANDS)):
                 break
             first = out[0]
             why = None
@@ -446,6 +462,10 @@ class HandDetector:
             return []
         p, small, s, faces = self.probability(bgr)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
+        if self._exposure_gamma < 1.0:
+            # under-exposed: a plain gain (not the tone curve, which would lift dark hair towards the median) so
+            # that the shading spread of a dark hand is measured as at normal exposure and "dark above" is unchanged
+            self._gray = cv2.convertScaleAbs(self._gray, alpha=exposure_gain(self._gray))
         self._gray_med = float(np.median(self._gray[::4, ::4])) if self._gray.size else 128.0
         m = self._candidate_mask(p, faces)
         t1 = time.perf_counter()
@@ -553,6 +573,7 @@ class HandDetector:
         m01 = (m8 >= 128).astype(np.uint8)
         faces = []
         self._gray = None
+        self._exposure_gamma = 1.0  # (a mask the caller trusts: no under-exposed rules, whatever the last picture was)
         if image_bgr is not None and self.use_faces:
             _, small, _ = self._prepare(image_bgr)
             if small.shape[:2] == m01.shape:

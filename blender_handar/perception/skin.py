@@ -6,6 +6,9 @@ histograms over (Cr, Cb) of YCrCb (128x128 bins, i.e. 2 levels per bin).
 * Lighting: chroma is taken relative to the image's own grey point (grey-world, the shift capped at
   ``MAX_SHIFT`` so that a close-up full of skin is not "corrected" into grey). The bundled histograms were learnt
   in the same shifted space (``tools/train_skin_model.py``).
+* Under-exposure (a bright window or lamp set the camera's exposure, mean luminance below ``EXPOSURE_BELOW``): the
+  picture's exposure is normalised first (:func:`exposed_ycc`: tone curve on Y, each pixel's chroma scaled by the
+  same gain as its luminance, after a light chroma denoise); well-exposed pictures are left exactly as they were.
 * S = generic learnt skin histogram (blended with a broad literature prior when it was trained), optionally mixed
   with a *person* histogram learnt from the detected face or from the palm disc of tracked hands (HandyAR-style
   re-learning, exponential forgetting across a sequence).
@@ -17,6 +20,7 @@ histograms over (Cr, Cb) of YCrCb (128x128 bins, i.e. 2 levels per bin).
 
 from __future__ import annotations
 
+import math
 import os
 from functools import lru_cache
 
@@ -101,6 +105,82 @@ def shifted_ycc(bgr: np.ndarray) -> np.ndarray:
     if dcr or dcb:
         ycc = cv2.subtract(ycc, (0.0, dcr, dcb, 0.0))
     return ycc
+
+
+# Under-exposure (a window or lamp behind the hand set the camera's exposure): the hand's chroma (Cr-128, Cb-128)
+# shrinks with its luminance and falls out of the skin histogram learnt at normal exposure. The exposure is
+# normalised before the chroma model: a tone curve Y -> 255 (Y/255)^gamma brings the picture's mean luminance to
+# EXPOSURE_TARGET, and each pixel's chroma is scaled by the same factor Y'/Y as its luminance (an exposure change
+# scales all three channels alike), so that a dark hand gets back the chroma it would have at normal exposure while
+# bright parts (the window, the lamp) keep gain ~1. Pictures whose mean luminance is at least EXPOSURE_BELOW are
+# left exactly as they were (one mean over a sparse grid).
+EXPOSURE_BELOW = 85.0    # mean Y (every 8th pixel) below which a picture counts as under-exposed (the 24 photos:
+# 106-158, the two dark ones 56 and 62)
+EXPOSURE_TARGET = 130.0  # mean Y the tone curve aims at (the training photos: mean Y 106-158)
+EXPOSURE_MIN_GAMMA = 0.4  # strongest curve (mean Y ~33 and darker)
+EXPOSURE_MAX_GAIN = 3.0  # at most this gain per pixel: the darkest pixels are mostly noise, and dark hair or wood
+# lifted further takes on skin chroma (measured on the darkened photos: 5.0 found fewer hands and reported faces)
+EXPOSURE_BLUR = 5  # Gaussian kernel smoothing the chroma of an under-exposed picture before the gain (a few
+# JPEG-quantised levels; measured on the darkened photos: 3 and 7 worse, 0 more false hands)
+
+
+def exposure_gamma(ycc: np.ndarray) -> float:
+    """Tone-curve exponent for an under-exposed picture (1.0: well exposed, leave it alone)."""
+    sub = ycc[::8, ::8, 0]
+    m = float(sub.mean()) if sub.size else 255.0
+    if m >= EXPOSURE_BELOW:
+        return 1.0
+    g = math.log(EXPOSURE_TARGET / 255.0) / math.log(max(m, 4.0) / 255.0)
+    return float(min(1.0, max(EXPOSURE_MIN_GAMMA, g)))
+
+
+def exposure_gain(gray: np.ndarray) -> float:
+    """The plain gain that brings an under-exposed picture's mean luminance to EXPOSURE_TARGET (>= 1)."""
+    sub = gray[::8, ::8]
+    m = float(sub.mean()) if sub.size else 255.0
+    return float(min(EXPOSURE_MAX_GAIN, max(1.0, EXPOSURE_TARGET / max(m, 1.0))))
+
+
+@lru_cache(maxsize=32)
+def _exposure_luts(gamma_q: int) -> tuple:
+    gamma = gamma_q / 100.0
+    y = np.arange(256, dtype=np.float32)
+    yn = 255.0 * (np.maximum(y, 0.5) / 255.0) ** gamma
+    gain = np.minimum(yn / np.maximum(y, 0.5), EXPOSURE_MAX_GAIN)
+    y_lut = np.clip(y * gain + 0.5, 0, 255).astype(np.uint8)
+    return y_lut, gain.astype(np.float32)
+
+
+def normalise_exposure(ycc: np.ndarray, gamma: float | None = None) -> np.ndarray:
+    """YCrCb (uint8) with the exposure of an under-exposed picture normalised (see EXPOSURE_BELOW); returns the
+    input itself when the picture is well exposed."""
+    if gamma is None:
+        gamma = exposure_gamma(ycc)
+    if gamma >= 0.995:
+        return ycc
+    y_lut, gain = _exposure_luts(int(round(gamma * 100)))
+    y = ycc[..., 0]
+    g = gain[y]
+    out = np.empty_like(ycc)
+    out[..., 0] = y_lut[y]
+    for c in (1, 2):
+        ch = ycc[..., c].astype(np.float32) - 128.0
+        if EXPOSURE_BLUR > 1:
+            ch = cv2.GaussianBlur(ch, (EXPOSURE_BLUR, EXPOSURE_BLUR), 0)
+        out[..., c] = np.clip(ch * g + 128.5, 0, 255).astype(np.uint8)
+    return out
+
+
+def exposed_ycc(bgr: np.ndarray) -> tuple:
+    """(:func:`shifted_ycc` after :func:`normalise_exposure`, the tone-curve exponent). Identical to
+    :func:`shifted_ycc` (exponent 1.0) on well-exposed pictures."""
+    ycc = cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb)
+    gamma = exposure_gamma(ycc)
+    ycc = normalise_exposure(ycc, gamma)
+    dcr, dcb = grey_shift(ycc)
+    if dcr or dcb:
+        ycc = cv2.subtract(ycc, (0.0, dcr, dcb, 0.0))
+    return ycc, gamma
 
 
 def chroma_hist(ycc: np.ndarray, mask: np.ndarray | None = None, bins: int = BINS) -> np.ndarray:

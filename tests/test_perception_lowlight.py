@@ -1,0 +1,143 @@
+"""Hand perception on under-exposed / backlit pictures (skin.exposed_ycc, detector's under-exposed rules).
+
+The darkened photos are made like tools/bench_perception.py's ``--only dark`` row: every pixel x0.35 (an exposure
+set for a scene three times brighter), sensor noise and a JPEG round trip (the dark chroma re-quantised)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from blender_handar.perception import HandDetector
+from blender_handar.perception import skin as skin_mod
+from blender_handar.perception.skin import exposed_ycc, exposure_gamma, normalise_exposure, shifted_ycc
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL = ROOT / "tests" / "data" / "real_hands"
+
+
+def _labels() -> dict:
+    with open(REAL / "labels.csv", newline="") as fh:
+        return {r["filename"]: (int(r["class"].split("-")[0]),
+                                (int(r["xmin"]), int(r["ymin"]), int(r["xmax"]), int(r["ymax"])))
+                for r in csv.DictReader(fh)}
+
+
+def _darken(img: np.ndarray, gain: float = 0.35, seed: int = 0) -> np.ndarray:
+    f = img.astype(np.float32) * gain + np.random.default_rng(seed).normal(0.0, 1.5, img.shape).astype(np.float32)
+    out = np.clip(f + 0.5, 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, 80])
+    assert ok
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+def _in_box(hand, box) -> bool:
+    x0, y0, x1, y1 = box
+    u, v = hand.palm_center
+    return x0 <= u <= x1 and y0 <= v <= y1
+
+
+def test_well_exposed_picture_is_left_exactly_as_it_was():
+    img = cv2.imread(str(REAL / "images" / "1528664299.56_pic00083.jpg"))
+    small = cv2.resize(img, (200, 150), interpolation=cv2.INTER_AREA)
+    ycc, gamma = exposed_ycc(small)
+    assert gamma == 1.0
+    assert np.array_equal(ycc, shifted_ycc(small))
+    raw = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
+    assert normalise_exposure(raw) is raw
+
+
+def test_normalise_exposure_scales_chroma_with_luminance():
+    # a dark picture: most pixels Y 30, a skin-like patch whose chroma shrank with the exposure, a bright window
+    ycc = np.full((64, 64, 3), (30, 128, 128), np.uint8)
+    ycc[10:30, 10:30] = (30, 132, 126)   # Cr +4, Cb -2 at Y 30
+    ycc[40:60, 40:60] = (250, 129, 127)  # near white
+    g = exposure_gamma(ycc)
+    assert 0.4 <= g < 1.0
+    out = normalise_exposure(ycc, g)
+    y, cr, cb = (out[20, 20].astype(int) - (0, 128, 128))
+    gain = y / 30.0
+    assert 2.0 <= gain <= skin_mod.EXPOSURE_MAX_GAIN + 0.05   # the dark patch brightened
+    assert abs(cr - 4 * gain) <= 1.0 and abs(cb + 2 * gain) <= 1.0   # chroma scaled like the luminance
+    assert out[50, 50, 0] >= 249 and abs(int(out[50, 50, 1]) - 129) <= 1   # bright parts keep gain ~1
+    assert np.array_equal(out[0, 0], (y, 128, 128))   # grey stays grey
+
+
+@pytest.mark.parametrize("name", ["1528664299.56_pic00083.jpg", "1528664299.56_pic00036.jpg"])
+def test_darkened_real_photo_still_yields_the_hand(name):
+    count, box = _labels()[name]
+    img = _darken(cv2.imread(str(REAL / "images" / name)))
+    hands = HandDetector().detect(img)
+    assert hands, "no hand in the under-exposed photo"
+    assert len(hands) == 1    # an under-exposed picture reports at most one hand
+    assert _in_box(hands[0], box)
+    assert hands[0].extended_fingers == count
+    # without the exposure normalisation the chroma model does not see this hand at all (the test needs it)
+    det = HandDetector()
+    det.exposure = False
+    assert not any(_in_box(h, box) for h in det.detect(img))
+
+
+def test_dark_picture_without_skin_yields_no_hand():
+    """A backlit room without skin: a bright window, a dark grey hand-shaped silhouette in front of it, a dark blue
+    shirt and dark green and grey objects. A dark blob on a bright background is not thereby a hand."""
+    h, w = 480, 640
+    img = np.full((h, w, 3), 35, np.uint8)
+    cv2.rectangle(img, (300, 40), (620, 300), (235, 240, 245), -1)          # window
+    cx, cy, R = 430, 250, 45                                                 # neutral-grey "hand" against it
+    cv2.circle(img, (cx, cy), R, (40, 40, 40), -1)
+    cv2.rectangle(img, (cx - 33, cy), (cx + 33, h - 1), (40, 40, 40), -1)
+    for i in range(5):
+        a = math.radians(-90 + (i - 2) * 22)
+        cv2.line(img, (int(cx + 0.8 * R * math.cos(a)), int(cy + 0.8 * R * math.sin(a))),
+                 (int(cx + 2.9 * R * math.cos(a)), int(cy + 2.9 * R * math.sin(a))), (40, 40, 40), 19)
+    cv2.rectangle(img, (40, 260), (260, 479), (60, 25, 20), -1)              # dark blue shirt
+    cv2.circle(img, (140, 150), 50, (30, 55, 30), -1)                         # dark green plant
+    cv2.rectangle(img, (20, 20), (200, 90), (70, 70, 70), -1)                # grey cabinet
+    img = cv2.GaussianBlur(img, (5, 5), 0)
+    noisy = np.clip(img.astype(np.float32) + np.random.default_rng(1).normal(0, 2.0, img.shape), 0, 255)
+    ok, buf = cv2.imencode(".jpg", noisy.astype(np.uint8), [cv2.IMWRITE_JPEG_QUALITY, 80])
+    dark = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    det = HandDetector()
+    assert det.detect(dark) == []
+    assert det._exposure_gamma < 1.0   # (the picture did go through the under-exposed path)
+
+
+def test_under_exposed_palm_cut_by_the_border_is_not_reported():
+    """Under-exposed picture: a skin-coloured palm cut by the border is too unsure to report; well exposed, the same
+    blob is a hand."""
+    from blender_handar.perception.detector import DARK_EDGE
+
+    def scene(level):
+        img = np.full((480, 640, 3), level, np.uint8)
+        skin = np.array((120, 150, 215), np.float32) * (level / 200.0)
+        m = np.zeros((480, 640), np.uint8)
+        cx, cy, R = 600, 260, 45       # palm centre 39 px from the right border: < DARK_EDGE x R
+        cv2.circle(m, (cx, cy), R, 255, -1)
+        cv2.rectangle(m, (cx - 33, cy), (cx + 33, 479), 255, -1)
+        for i in range(4):
+            a = math.radians(-90 + (i - 1.5) * 22)
+            cv2.line(m, (int(cx + 0.8 * R * math.cos(a)), int(cy + 0.8 * R * math.sin(a))),
+                     (int(cx + 2.9 * R * math.cos(a)), int(cy + 2.9 * R * math.sin(a))), 255, 19)
+        img[m > 0] = skin.astype(np.uint8)
+        # shading across the hand (skin is shaded, not flat paint) and sensor noise
+        shade = np.linspace(0.7, 1.3, 480, dtype=np.float32)[:, None, None] * np.ones((1, 640, 1), np.float32)
+        noise = np.random.default_rng(2).normal(0, 0.02 * level, img.shape).astype(np.float32)
+        return np.clip(img * shade + noise, 0, 255).astype(np.uint8)
+
+    assert 640 - 1 - 600 < DARK_EDGE * 45
+    bright = scene(200)
+    det = HandDetector(use_faces=False)
+    hands = det.detect(bright)
+    assert det._exposure_gamma == 1.0 and hands and hands[0].palm_center[0] > 500
+    det = HandDetector(use_faces=False)
+    dark = scene(60)
+    hands = det.detect(dark)
+    assert det._exposure_gamma < 1.0
+    assert not any(h.palm_center[0] > 500 for h in hands)
+    assert any("cut by the border" in why for _, why in det.rejected_candidates())
