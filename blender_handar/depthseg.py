@@ -380,11 +380,12 @@ class DepthSegmenter:
         crop of the whole mask (``full_size``: the whole mask's pixel count, for the blob size threshold)."""
         import cv2
 
-        has = dq[m > 0]
-        if np.count_nonzero(has) < 50:
+        # the mask's pixels with a disparity (dq is uint8: 0 = none): their count and range, by OpenCV on the crop
+        has = cv2.bitwise_and(cv2.compare(m, 0, cv2.CMP_GT), cv2.compare(dq, 0, cv2.CMP_GT))
+        if cv2.countNonZero(has) < 50:
             return m
-        v_all = has[has > 0]
-        if (int(v_all.max()) - int(v_all.min())) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
+        v_min, v_max = cv2.minMaxLoc(dq, has)[:2]
+        if (int(v_max) - int(v_min)) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
             return m
         n, lab, st, _ = cc_stats(m)
         k = np.ones((3, 3), np.uint8)

@@ -887,6 +887,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     plane = None
     inliers = 0
     cnt = None  # the rectified left contour, once
+    axis_2d = None  # the detector's wrist->fingers direction, rectified (_hand_axis), once
     if dense and left_img is not None and right_img is not None:
         n_outline = 0
         cnt = rig.rectify_points("left", _pts(hl, "contour"))
@@ -901,6 +902,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             samples = dense_outline_disparity(rig, left_img, right_img, cnt, scale_r, d0, settings, box=box)
         elif settings.plane_source in ("outline", "both") and len(cnt) >= 8:
             direction, exclude = _hand_axis(rig, hl, pl, scale_r, settings)
+            axis_2d = direction
             disc = (pl[0], pl[1], settings.palm_sample_fraction * scale_r) if settings.plane_source == "both" \
                 else None
             prior = None
@@ -962,7 +964,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     if center is not None:
         r_meas = scale_r * center[2] / rig.f
         # +Y on the plane: the detector's wrist->fingers direction lifted onto the palm plane
-        direction, _ = _hand_axis(rig, hl, pl, scale_r)
+        direction = axis_2d if axis_2d is not None else _hand_axis(rig, hl, pl, scale_r)[0]  # (settings: exclude only)
         far = ray_plane(rig.ray(np.asarray(pl) + direction * scale_r), center, normal)
         if far is not None and vnorm(far - center) > 1e-6:
             axis = (far - center) / vnorm(far - center)
