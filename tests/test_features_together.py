@@ -49,3 +49,20 @@ def test_second_look_needs_an_arm_entering_the_picture():
     m[ys.max() - 60:] = 0   # forearm cut 60 px above the bottom border
     h = HandDetector(use_faces=False, adapt=False).hands_from_mask(m)[0]
     assert h.details["wrist_drop"] is None and h.details["block_start"] == 1.0
+
+
+@pytest.mark.parametrize("name, fingers", [("open_together_s11_9", 4), ("three_s11_26", 3)])
+def test_fingers_leaving_through_the_top_border_are_not_the_arm(name, fingers):
+    # fingers cut by the top border, the arm ending inside the picture: the top border was taken for the arm's
+    # entry, the palm circle put on the forearm and the fingers pointed "back" -> 0 fingers (grab)
+    h = _hand(name)
+    assert h.extended_fingers >= fingers
+    assert h.posture != "grab"
+    assert h.direction[1] < -0.5   # fingers point up, towards the top border
+
+
+def test_a_fist_with_the_arm_from_the_top_stays_a_fist():
+    m = cv2.imread(str(DATA / "grab_s5_90.png"), cv2.IMREAD_GRAYSCALE)[::-1].copy()   # the arm now enters at the top
+    h = HandDetector(use_faces=False, adapt=False).hands_from_mask(m)[0]
+    assert h.details["top_entry"]
+    assert h.extended_fingers == 0 and h.posture == "grab"

@@ -17,7 +17,10 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    the border is not the arm; an arm leaving through a corner: the chord between its runs on the two borders; ``SIDE_PRIOR`` weighs borders: arms come from below more often), else opposite the mean direction of
    ``WRIST_FINGERS`` or more clear fingers (fingers point away from the wrist), else towards the largest part of the body
    outside the disc of ``RING`` r (the forearm), else down.
-   Everything further than ``WRIST_CUT`` r along w is forearm.
+   Everything further than ``WRIST_CUT`` r along w is forearm. (``TOP_ENTRY_RECHECK``: a hand whose entry is the
+   top border — the least likely side — and that shows no finger is analysed again as if it did not touch the
+   border; that reading is kept when two or more fingers stand out: fingers held together leaving the picture
+   through the top while a sleeve cuts the arm inside it look like an arm entering from the top.)
 3. Fingers: (a) residual = hand minus body, keeping pixels at least ``SPLIT`` r away from the body (drops edge
    slivers and separates spread fingers joined by webbing). A residual component is a finger when it sticks out
    at least ``FINGER_LEN`` r from the body, is at least ``FINGER_ELONG`` times as long as it is wide, its tip lies
@@ -71,6 +74,8 @@ RING = 1.45          # palm disc outside which the forearm is looked for (in pal
 OPEN_R = 0.45         # radius of the opening disc that separates fingers from the body
 SPLIT = 0.2          # residual pixels nearer than this to the body are edge slivers / webbing
 FINGER_LEN = 0.5     # a finger sticks out at least this far from the body
+TOP_ENTRY_RECHECK = True  # a hand read as 0 fingers with its "arm" entering through the top border is analysed
+#                           again without that entry (fingers leaving the picture, the arm cut inside it by a sleeve)
 FINGER_ELONG = 0.9   # ... and is at least this many times as long as wide
 TIP_MIN = 1.5        # a fingertip lies at least this far from the palm centre
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
@@ -378,6 +383,13 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
         mn, sx, sy = m, 1.0, 1.0
     # image border positions in the analysis frame
     hand = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy)
+    if TOP_ENTRY_RECHECK and hand is not None and hand.extended_fingers == 0 and hand.details.get("top_entry"):
+        # an "arm" through the top border (the least likely side) with nothing sticking out may be fingers leaving
+        # the picture, the real arm cut inside it (a sleeve): analysed again without that entry, kept when two or
+        # more fingers then stand out towards the top
+        h2 = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, no_top_entry=True)
+        if h2 is not None and h2.extended_fingers >= 2:
+            hand = h2
     if hand is None:
         return None
     if s != 1.0:
@@ -545,7 +557,8 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     return 0.4 * r + (i + 0.5) * step
 
 
-def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=None) -> Hand | None:
+def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=None,
+             no_top_entry: bool = False) -> Hand | None:
     m_in = m
     comp = _component(m)
     if comp is None:
@@ -566,6 +579,9 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         return None
     c = np.array(cmax, np.float64)
     entry = _arm_entry(m, r, int(round(ox)), int(round(oy)), int(round(iw)), int(round(ih)))
+    top_entry = entry is not None and entry[1][1] + oy <= max(2, int(round(ENTRY_BAND * r))) + 0.5
+    if top_entry and no_top_entry:
+        entry = None
     if force is not None:
         c, r = force   # (second pass: the palm found inside a "finger block" that reached too far, below)
     elif entry is not None:
@@ -810,7 +826,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                     if vals[q] >= BLOCK_PALM_MIN * r:
                         # (kept only when fingers stand out from there: a hand cut by the border whose visible
                         # fingers form the "block" would read as a fist)
-                        h2 = _analyse(m_in, ox, oy, iw, ih,
+                        h2 = _analyse(m_in, ox, oy, iw, ih, no_top_entry=no_top_entry,
                                       force=(np.array([bx[far_][q], by[far_][q]], np.float64), float(vals[q])))
                         if h2 is not None and h2.extended_fingers >= 1:
                             return h2
@@ -944,5 +960,5 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                     "block_count_width": None if block is None else round(block["count_width"] / r, 2),
                     "wrist_along": None if tw is None else round(tw / r, 2),
                     "wrist_drop": None if tdrop is None else round(tdrop / r, 2), "block_start": round(b0 / r, 2),
-                    "offset": (ox, oy)}
+                    "offset": (ox, oy), "top_entry": top_entry}
     return hand
