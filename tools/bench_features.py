@@ -135,14 +135,17 @@ def eval_sil(step: int, montage: str | None, max_tiles: int = 96) -> dict:
     implied = {0: "grab", 4: "open", 5: "open"}
     post = [(postures[k], implied.get(labels[k], "other")) for k in range(len(labels))]
     return {"acc": float(np.mean(ok)), "ok": int(sum(ok)), "n": len(ok), "per": per, "labels": labels,
-            "preds": preds, "posture_ok": sum(a == b for a, b in post)}
+            "preds": preds, "posture_ok": sum(a == b for a, b in post),
+            "open_as_grab": sum(a == "grab" and b == "open" for a, b in post),
+            "grab_as_open": sum(a == "open" and b == "grab" for a, b in post)}
 
 
 def print_sil(r) -> None:
     print(f"\n## Silhouettes (tests/data/silhouettes, {r['n']} masks, finger count from the mask alone)\n")
     print(table(["class", "expected count", "masks", "count accuracy"],
                 r["per"] + [["all", "", r["n"], pct(r["ok"], r["n"])]]))
-    print(f"\nImplied posture (fist->grab, four/five->open, others->other): {pct(r['posture_ok'], r['n'])}\n")
+    print(f"\nImplied posture (fist->grab, four/five->open, others->other): {pct(r['posture_ok'], r['n'])}; "
+          f"four/five read as grab {r['open_as_grab']}, fist read as open {r['grab_as_open']}\n")
     print(confusion(r["labels"], r["preds"], SIL_NAMES, [str(i) for i in range(6)], "Finger count confusion:"))
 
 
@@ -262,6 +265,10 @@ def print_synth(rows, label) -> None:
     print(f"\nWithout hands whose extended fingertips are hidden (GT fingertips_visible) and without 'relaxed' (GT: 0 "
           f"extended, but half-curled fingers stick out of the silhouette): finger count {pct(s['vis_ok'], s['vis_n'])}, "
           f"open/point/grab {pct(s['vis_three_ok'], s['vis_three_n'])}")
+    og = sum(r["posture"] == "open" and r["got_posture"] == "grab" for r in rows)
+    go = sum(r["posture"] == "grab" and r["got_posture"] == "open" for r in rows)
+    print(f"\nWorst confusions (the open hand is the tracker's anchor, a fist grabs): open read as grab {og}, "
+          f"grab read as open {go}")
     print("\nHandedness by GT side (right / told / all hands; left = the anchor, palm towards the camera): " +
           ", ".join(f"{k} {v[0]}/{v[1]}/{v[2]}" for k, v in s["hand_by_side"].items()))
     keys = sorted({r["key"] for r in rows})
