@@ -141,3 +141,30 @@ def test_under_exposed_palm_cut_by_the_border_is_not_reported():
     assert det._exposure_gamma < 1.0
     assert not any(h.palm_center[0] > 500 for h in hands)
     assert any("cut by the border" in why for _, why in det.rejected_candidates())
+
+
+def _backlit(img: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Luminance Y -> 255 (Y/255)^2 with the colour ratios kept: the hand (mid tones) dark, windows, lamps and white
+    walls stay bright, so the picture's mean stays middling (bench_perception's "backlit (Y^2)")."""
+    y = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    f = img.astype(np.float32) * (np.maximum(y, 1.0) / 255.0)[..., None]
+    f += np.random.default_rng(seed).normal(0.0, 1.5, f.shape).astype(np.float32)
+    ok, buf = cv2.imencode(".jpg", np.clip(f + 0.5, 0, 255).astype(np.uint8), [cv2.IMWRITE_JPEG_QUALITY, 80])
+    assert ok
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+@pytest.mark.parametrize("name", ["1528664299.56_pic00083.jpg", "1528664299.56_pic00069.jpg"])
+def test_backlit_photo_with_middling_mean_gets_a_second_look(name, monkeypatch):
+    """(Only that the hand is found: its finger count on this kind of picture still changes with the noise.)"""
+    from blender_handar.perception import detector as det_mod
+    count, box = _labels()[name]
+    img = _backlit(cv2.imread(str(REAL / "images" / name)))
+    mean = float(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).mean())
+    assert skin_mod.EXPOSURE_BELOW <= mean < det_mod.DIM_RETRY_BELOW   # not under-exposed by the mean alone
+    det = HandDetector()
+    hands = det.detect(img)
+    assert det._exposure_gamma < 1.0   # found by the exposure-normalised second look
+    assert len(hands) == 1 and _in_box(hands[0], box)
+    monkeypatch.setattr(det_mod, "DIM_RETRY_BELOW", 0.0)
+    assert not any(_in_box(h, box) for h in HandDetector().detect(img))

@@ -81,16 +81,17 @@ def darken(img: np.ndarray, variant: str, seed: int = 0) -> np.ndarray:
     return cv2.imdecode(buf, cv2.IMREAD_COLOR)
 
 
-def eval_real(model_for=None, label="bundled", sheet=None, verbose=False, variant=None) -> dict:
+def eval_real(model_for=None, label="bundled", sheet=None, verbose=False, variant=None, seeds: int = 1) -> dict:
     rows = read_labels()
     res = []
     tiles = []
-    for i, r in enumerate(rows):
+    jobs = [(i, r, k) for i, r in enumerate(rows) for k in range(seeds if variant is not None else 1)]
+    for i, r, k in jobs:
         img = cv2.imread(str(REAL / "images" / r["file"]))
         if variant is not None:
             if float(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).mean()) < DARK_SKIP_MEAN_Y:
                 continue
-            img = darken(img, variant, seed=i)
+            img = darken(img, variant, seed=i + 1000 * k)
         model = model_for(r) if model_for else None
         det = HandDetector(skin_model=SkinModel(model=model) if model is not None else None)
         hands = det.detect(img)
@@ -172,7 +173,8 @@ def eval_textbook() -> dict:
 
 def print_dark(results: list) -> None:
     print(f"\n## Darkened real photos (the real photos with mean grey >= {DARK_SKIP_MEAN_Y:.0f}, under-exposed by "
-          f"tools/bench_perception.py:darken, noise + JPEG q80)\n")
+          f"tools/bench_perception.py:darken, noise + JPEG q80; {results[0]['n']} pictures per row: each photo with "
+          f"{results[0]['seeds']} noise seed(s))\n")
     for k, v in DARK_VARIANTS.items():
         print(f"* {k}: {v}")
     print()
@@ -384,6 +386,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="hand perception benchmark")
     ap.add_argument("--only", choices=("real", "loo", "dark", "sil", "synth", "speed"), action="append")
     ap.add_argument("--sil-step", type=int, default=1, help="use every N-th silhouette")
+    ap.add_argument("--dark-seeds", type=int, default=2,
+                    help="darkened versions (noise seeds) of each photo in --only dark (the counts on them vary with "
+                         "the noise: more seeds, steadier numbers)")
     ap.add_argument("--synth-root", default="/tmp/handar/data")
     ap.add_argument("--sheet", help="write a contact sheet of the real-photo overlays (bundled model)")
     ap.add_argument("--verbose", action="store_true")
@@ -410,8 +415,8 @@ def main(argv=None) -> int:
         res = []
         for v in DARK_VARIANTS:
             for lab, mf in (("bundled", None), ("leave-one-out", loo_model_for())):
-                r = eval_real(mf, label=lab, verbose=a.verbose, variant=v)
-                r["variant"] = v
+                r = eval_real(mf, label=lab, verbose=a.verbose, variant=v, seeds=a.dark_seeds)
+                r["variant"], r["seeds"] = v, a.dark_seeds
                 res.append(r)
         print_dark(res)
         summary["dark"] = [{k: v for k, v in r.items() if k != "rows"} for r in res]

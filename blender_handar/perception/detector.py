@@ -31,6 +31,8 @@ FINGER_BRIDGE = 1.0   # x a blob's inscribed radius: a finger-thin part joining 
 RELEARN = 2       # passes of per-image colour re-learning from an unsure first look's hands (0: off)
 DARK_MAX_HANDS = 1  # an under-exposed picture (skin.EXPOSURE_BELOW) reports at most this many hands: its mask is
 # noisier, and the second blobs it offers were shirts, forearms and faces (darkened photos: 4 of 4 false hands)
+DIM_RETRY_BELOW = 120.0  # no hand found in a picture with mean luminance below this: one more look with the exposure
+# normalised (a backlit hand: a window or lamp in view keeps the mean up; synthetic renders: mean 89-216)
 DARK_EDGE = 1.5     # under-exposed picture: a palm whose centre is within this x palm radius of the image border is
 # not reported (a forearm's lit edge at the border read as a three-finger hand in 25_pic00006)
 RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
@@ -166,11 +168,12 @@ class HandDetector:
             self._faces_small = detect_faces(small, work_width=small.shape[1], min_size_frac=0.08)
         return self._faces_small
 
-    def probability(self, image, faces_small=None) -> tuple:
+    def probability(self, image, faces_small=None, exposure_below: float | None = None) -> tuple:
         """(skin probability uint8 at work resolution, small BGR, scale, faces at work resolution)."""
         bgr, small, s = self._prepare(image)
         if self.exposure:
-            ycc, self._exposure_gamma = exposed_ycc(small)
+            ycc, self._exposure_gamma = exposed_ycc(small) if exposure_below is None else \
+                exposed_ycc(small, exposure_below)
         else:
             ycc, self._exposure_gamma = shifted_ycc(small), 1.0
         # (an under-exposed picture: the cascade looks at the exposure-normalised luminance)
@@ -460,7 +463,23 @@ class HandDetector:
         if h < 8 or w < 8:
             self.last_timings = {"segment": 0.0, "features": 0.0}
             return []
-        p, small, s, faces = self.probability(bgr)
+        hands, small, s, faces, t1 = self._look(bgr, (w, h))
+        if not hands and self.exposure and self._exposure_gamma >= 1.0 and DIM_RETRY_BELOW > 0:
+            # nothing found in a picture of middling brightness: a backlit hand (a window or lamp in view kept the
+            # mean up) may still be too dark for the chroma model - look once more with the exposure normalised
+            if float(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)[::8, ::8].mean()) < DIM_RETRY_BELOW:
+                hands, small, s, faces, _ = self._look(bgr, (w, h), DIM_RETRY_BELOW)
+        self.last_timings = {"segment": (t1 - t0) * 1000.0, "features": (time.perf_counter() - t1) * 1000.0}
+        self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
+        if self.adapt and hands:
+            self._learn_from_palm(small, hands[0], s)
+        self._frame += 1
+        return hands
+
+    def _look(self, bgr: np.ndarray, full_wh, exposure_below: float | None = None) -> tuple:
+        """One look at a picture: (hands, small BGR, scale, faces at work resolution, time the mask was ready)."""
+        w, h = full_wh
+        p, small, s, faces = self.probability(bgr, exposure_below=exposure_below)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
         if self._exposure_gamma < 1.0:
             # under-exposed: a plain gain (not the tone curve, which would lift dark hair towards the median) so
@@ -502,12 +521,7 @@ class HandDetector:
             hands2 = self._hands_from_small_mask(m, s, faces, (w, h))
             if hands2:
                 hands = hands2
-        self.last_timings = {"segment": (t1 - t0) * 1000.0, "features": (time.perf_counter() - t1) * 1000.0}
-        self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
-        if self.adapt and hands:
-            self._learn_from_palm(small, hands[0], s)
-        self._frame += 1
-        return hands
+        return hands, small, s, faces, t1
 
     def _relearn_hands(self, hands: list, s: float, faces: list, full_wh) -> list:
         lab = self._last_lab

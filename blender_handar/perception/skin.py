@@ -124,11 +124,11 @@ EXPOSURE_BLUR = 5  # Gaussian kernel smoothing the chroma of an under-exposed pi
 # JPEG-quantised levels; measured on the darkened photos: 3 and 7 worse, 0 more false hands)
 
 
-def exposure_gamma(ycc: np.ndarray) -> float:
-    """Tone-curve exponent for an under-exposed picture (1.0: well exposed, leave it alone)."""
+def exposure_gamma(ycc: np.ndarray, below: float = EXPOSURE_BELOW) -> float:
+    """Tone-curve exponent for an under-exposed picture (1.0: mean luminance >= ``below``, leave it alone)."""
     sub = ycc[::8, ::8, 0]
     m = float(sub.mean()) if sub.size else 255.0
-    if m >= EXPOSURE_BELOW:
+    if m >= below:
         return 1.0
     g = math.log(EXPOSURE_TARGET / 255.0) / math.log(max(m, 4.0) / 255.0)
     return float(min(1.0, max(EXPOSURE_MIN_GAMMA, g)))
@@ -171,11 +171,11 @@ def normalise_exposure(ycc: np.ndarray, gamma: float | None = None) -> np.ndarra
     return out
 
 
-def exposed_ycc(bgr: np.ndarray) -> tuple:
+def exposed_ycc(bgr: np.ndarray, below: float = EXPOSURE_BELOW) -> tuple:
     """(:func:`shifted_ycc` after :func:`normalise_exposure`, the tone-curve exponent). Identical to
-    :func:`shifted_ycc` (exponent 1.0) on well-exposed pictures."""
+    :func:`shifted_ycc` (exponent 1.0) on well-exposed pictures (mean luminance >= ``below``)."""
     ycc = cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb)
-    gamma = exposure_gamma(ycc)
+    gamma = exposure_gamma(ycc, below)
     ycc = normalise_exposure(ycc, gamma)
     dcr, dcb = grey_shift(ycc)
     if dcr or dcb:
