@@ -57,8 +57,16 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
 
 Known limits: fingers hidden behind the other hand (pieces further than ``PIECE_GAP`` r from the hand are dropped,
 and HandDetector passes each blob alone, without such pieces); a thumb held against the side of the palm is not
-counted; half-curled ('relaxed') fingers that stick out of the silhouette count as extended; tightly cropped masks whose knuckles touch the top border
-can still take that border for the arm's entry when the real arm is cut off narrower.
+counted; half-curled ('relaxed') fingers that stick out of the silhouette count as extended (on synthetic masks
+their tips lie 2.3-3.0 r from the palm centre, p10-p90, against 2.2-3.3 r for the extended fingers of 'four' and
+2.0-3.1 r for fingers held together: not separable by length from a silhouette); tightly cropped masks whose
+knuckles touch the top border can still take that border for the arm's entry when the real arm is cut off narrower.
+A lone thumb pointing along the hand (thumbs-up) counts 1 and reads as the index (``point``): short, thick and
+ending near the palm like a sideways index on a fist seen from the side (tracker masks of real pointing show tips
+at 2.2-2.4 r, 1.1-1.3 r long, 0.45-0.57 r wide; thumbs-up 2.0-2.4 r, 0.9-1.2 r, 0.5-0.6 r). A thumb folded across
+the palm whose tip shows at the side (tip < 1.9 r, < 0.8 r out) counts as extended: real silhouettes' extended
+thumbs are as short. Counting touching fingers by width cannot tell 2 from 4 reliably (synthetic blocks of four
+fingers are 1.42-1.50 r wide, real silhouettes' pairs 1.13-1.41 r).
 """
 
 from __future__ import annotations
