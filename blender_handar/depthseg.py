@@ -51,7 +51,9 @@ def outline_hands(mask, max_hands: int = 3, min_area_frac: float = 0.004, min_re
     """The largest blobs of a 0/255 (or 0/1) mask as :class:`OutlineHand` (mask coordinates), largest first."""
     import cv2
 
-    m01 = (np.asarray(mask) > 0).astype(np.uint8)
+    m01 = np.asarray(mask)
+    if m01.dtype != np.uint8 or m01.ndim != 2:  # (OpenCV's labelling and box take any non-zero uint8 as the mask)
+        m01 = (m01 > 0).astype(np.uint8)
     H, W = m01.shape
     # the components of the mask's bounding box only (the same components, labels in the same raster order)
     bx, by, bw, bh = cv2.boundingRect(m01)
@@ -269,7 +271,7 @@ class DepthSegmenter:
             d[:, :B] = ds
         d -= self.rig.disparity_offset() / self.k
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
-        if near.sum() < 0.002 * near.size:
+        if cv2.countNonZero(near) < 0.002 * near.size:  # near, learn, core: 0/1 (counts = sums)
             return None
         k3 = np.ones((3, 3), np.uint8)
         learn = None
@@ -282,14 +284,14 @@ class DepthSegmenter:
             nb[:, :B] = 0
             learn = cv2.morphologyEx(nb, cv2.MORPH_OPEN, k3)
         near = cv2.morphologyEx(near, cv2.MORPH_OPEN, k3)
-        if learn is None or learn.sum() < 0.5 * near.sum():
+        if learn is None or cv2.countNonZero(learn) < 0.5 * cv2.countNonZero(near):
             learn = near
         far = (cv2.dilate(learn, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
         ycc = cv2.cvtColor(ll, cv2.COLOR_BGR2YCrCb)
         # learn from the confident inside of the near region (block matching fattens objects onto their
         # background by about half a window)
         core = cv2.erode(learn, np.ones((5, 5), np.uint8))
-        if core.sum() < 0.3 * learn.sum():
+        if cv2.countNonZero(core) < 0.3 * cv2.countNonZero(learn):
             core = learn
         hn = cv2.calcHist([ycc], [1, 2], core, [32, 32], [0, 256, 0, 256])
         hf = cv2.calcHist([ycc], [1, 2], far, [32, 32], [0, 256, 0, 256])
