@@ -22,7 +22,7 @@ import numpy as np
 from . import posture as _posture
 from .faces import detect_faces
 from .features import Hand, analyse_mask
-from .skin import SkinModel, exposed_ycc, exposure_gain, shifted_ycc, to_bgr8
+from .skin import SkinModel, exposed_ycc, shifted_ycc, to_bgr8
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
@@ -30,11 +30,13 @@ FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this
 FINGER_BRIDGE = 1.0   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
 RELEARN = 2       # passes of per-image colour re-learning from an unsure first look's hands (0: off)
 DARK_MAX_HANDS = 1  # an under-exposed picture (skin.EXPOSURE_BELOW) reports at most this many hands: its mask is
-# noisier, and the second blobs it offers were shirts, forearms and faces (darkened photos: 4 of 4 false hands)
+# noisier, and the second blobs it offers were shirts, forearms and faces (measured with 2: one more false hand on
+# the real photos, one more on the 44 backlit darkened ones)
 DIM_RETRY_BELOW = 120.0  # no hand found in a picture with mean luminance below this: one more look with the exposure
 # normalised (a backlit hand: a window or lamp in view keeps the mean up; synthetic renders: mean 89-216)
 DARK_EDGE = 1.5     # under-exposed picture: a palm whose centre is within this x palm radius of the image border is
-# not reported (a forearm's lit edge at the border read as a three-finger hand in 25_pic00006)
+# not reported (a forearm's lit edge at the border read as a three-finger hand in 25_pic00006; measured without:
+# one more false hand on the real photos, one more on the 44 darkened ones)
 RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
 RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look's pixels and grow by <= [1] x
 RELEARN_MOVE = 1.0  # x palm radius: how far a re-learnt palm centre may lie from the first look's
@@ -176,9 +178,7 @@ class HandDetector:
                 exposed_ycc(small, exposure_below)
         else:
             ycc, self._exposure_gamma = shifted_ycc(small), 1.0
-        # (an under-exposed picture: the cascade looks at the exposure-normalised luminance)
-        faces = self._faces(small if self._exposure_gamma >= 1.0 else np.ascontiguousarray(ycc[..., 0]),
-                            single=False) if faces_small is None else faces_small
+        faces = self._faces(small, single=False) if faces_small is None else faces_small
         if faces and self.adapt:
             fm = np.zeros(small.shape[:2], np.uint8)
             for (x, y, w, h) in faces[:1]:
@@ -481,10 +481,6 @@ class HandDetector:
         w, h = full_wh
         p, small, s, faces = self.probability(bgr, exposure_below=exposure_below)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
-        if self._exposure_gamma < 1.0:
-            # under-exposed: a plain gain (not the tone curve, which would lift dark hair towards the median) so
-            # that the shading spread of a dark hand is measured as at normal exposure and "dark above" is unchanged
-            self._gray = cv2.convertScaleAbs(self._gray, alpha=exposure_gain(self._gray))
         self._gray_med = float(np.median(self._gray[::4, ::4])) if self._gray.size else 128.0
         m = self._candidate_mask(p, faces)
         t1 = time.perf_counter()

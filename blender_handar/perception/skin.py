@@ -134,13 +134,6 @@ def exposure_gamma(ycc: np.ndarray, below: float = EXPOSURE_BELOW) -> float:
     return float(min(1.0, max(EXPOSURE_MIN_GAMMA, g)))
 
 
-def exposure_gain(gray: np.ndarray) -> float:
-    """The plain gain that brings an under-exposed picture's mean luminance to EXPOSURE_TARGET (>= 1)."""
-    sub = gray[::8, ::8]
-    m = float(sub.mean()) if sub.size else 255.0
-    return float(min(EXPOSURE_MAX_GAIN, max(1.0, EXPOSURE_TARGET / max(m, 1.0))))
-
-
 @lru_cache(maxsize=32)
 def _exposure_luts(gamma_q: int) -> tuple:
     gamma = gamma_q / 100.0
