@@ -206,6 +206,15 @@ def _circular_runs(on: np.ndarray) -> list:
     return [((a + k) % n, b - a) for a, b in _runs(rot)]
 
 
+def _cc_stats(m: np.ndarray):
+    """cv2.connectedComponentsWithStats, 8-connected, with uint16 labels when they fit (fewer pixels than 65536,
+    so fewer labels): OpenCV's int32-label path with statistics is the slow one; labels, stats and centroids are
+    the same."""
+    if m.size < 65536:
+        return cv2.connectedComponentsWithStats(m, connectivity=8, ltype=cv2.CV_16U)
+    return cv2.connectedComponentsWithStats(m, connectivity=8)
+
+
 def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
     """(run length, point) of the widest single run of hand pixels within a thin band along a true image border:
     one wide run is the wrist or forearm entering the picture; fingers cut by a border give several thin runs.
@@ -325,7 +334,7 @@ def _component(m: np.ndarray):
         filled = np.zeros_like(m)
         cv2.drawContours(filled, cs, -1, 1, -1)
         return filled, float(cv2.countNonZero(m)), (2, None, None, None, 1)
-    n, lab, stats, cents = cv2.connectedComponentsWithStats(m, connectivity=8)
+    n, lab, stats, cents = _cc_stats(m)
     if n < 2:
         return None
     main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -436,7 +445,7 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
             continue
         sub[:] = 0
         sub[ys[on] - y0, xs[on] - x0] = 1
-        k, _, st, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
+        k, _, st, _ = _cc_stats(sub)
         best = max(best, int(np.count_nonzero(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
     return best
 
@@ -459,7 +468,7 @@ def _wide_parts(dt, r):
     k, labw = cv2.connectedComponents(wide, connectivity=8)
     if k <= 2:
         return k, None, None
-    k, labw, stw, _ = cv2.connectedComponentsWithStats(wide, connectivity=8)
+    k, labw, stw, _ = _cc_stats(wide)
     return k, labw, stw
 
 
@@ -470,7 +479,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     core = (dt > ko).astype(np.uint8)
     d_core = cv2.distanceTransform(1 - core, cv2.DIST_L2, 3)
     res = ((m > 0) & (d_core > ko + SPLIT * r)).astype(np.uint8)
-    n, lab, st, cen = cv2.connectedComponentsWithStats(res, connectivity=8)
+    n, lab, st, cen = _cc_stats(res)
     if n < 2:
         return None
     ys, xs = np.nonzero(res)
@@ -492,7 +501,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
 def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
     """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few)."""
     res = ((m > 0) & (body == 0) & (dfb >= SPLIT * r)).astype(np.uint8)
-    k, lab, st, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
+    k, lab, st, _ = _cc_stats(res)
     if k < 3:
         return None
     ys, xs = np.nonzero(res)
@@ -688,7 +697,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         outb = (body > 0) & (d2 > (RING * r) ** 2)
         best = None
         if outb.any():
-            k, lab2, st2, cen2 = cv2.connectedComponentsWithStats(outb.astype(np.uint8), connectivity=8)
+            k, lab2, st2, cen2 = _cc_stats(outb.astype(np.uint8))
             for j in range(1, k):
                 a = float(st2[j, cv2.CC_STAT_AREA])
                 if a > 0.6 * r * r and (best is None or a > best[0]):
@@ -705,7 +714,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     protrusions = []
     ys, xs = np.nonzero(res)
     if len(ys):
-        k, lab4, st4, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
+        k, lab4, st4, _ = _cc_stats(res)
         labs = lab4[ys, xs]
         dd = dfb[ys, xs]
         rx, ry = xs - c[0], ys - c[1]
@@ -924,7 +933,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         return None
     if len(cs) > 1:
         # the forearm cut left pieces: keep the one holding the palm (and pieces cut off the hand, see above)
-        kk, lab3, st3, _ = cv2.connectedComponentsWithStats(hand_m, connectivity=8)
+        kk, lab3, st3, _ = _cc_stats(hand_m)
         cl = lab3[int(c[1]), int(c[0])]
         if cl == 0:
             cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
