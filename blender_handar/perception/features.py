@@ -338,7 +338,7 @@ def _component(m: np.ndarray):
     if n < 2:
         return None
     main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    mm = (lab == main).astype(np.uint8) if n > 2 else m
+    mm = (lab == main).view(np.uint8) if n > 2 else m   # (a 0/1 view of the bool array: no copy)
     cs, _ = cv2.findContours(mm, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
         return None
@@ -464,7 +464,7 @@ def _part_centres(dt, labw, stw, k):
 def _wide_parts(dt, r):
     """(count + 1, labels, stats) of the parts at least PALM_PART r wide; labels and stats only when there are
     two or more (the common single part costs one label pass without statistics)."""
-    wide = (dt >= PALM_PART * r).astype(np.uint8)
+    wide = (dt >= PALM_PART * r).view(np.uint8)
     k, labw = cv2.connectedComponents(wide, connectivity=8)
     if k <= 2:
         return k, None, None
@@ -476,9 +476,9 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     """(centre, radius) of the wide part (component of ``labw``) nearest to the longest finger-like residual of
     the hand opened with a disc of OPEN_R r, or None when nothing sticks out FINGER_LEN r."""
     ko = max(1, int(round(OPEN_R * r)))
-    core = (dt > ko).astype(np.uint8)
+    core = (dt > ko).view(np.uint8)
     d_core = cv2.distanceTransform(1 - core, cv2.DIST_L2, 3)
-    res = ((m > 0) & (d_core > ko + SPLIT * r)).astype(np.uint8)
+    res = ((m > 0) & (d_core > ko + SPLIT * r)).view(np.uint8)
     n, lab, st, cen = _cc_stats(res)
     if n < 2:
         return None
@@ -498,9 +498,10 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     return best[1], best[2]
 
 
-def _wrist_from_fingers(m, body, dfb, c, r, min_fingers):
-    """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few)."""
-    res = ((m > 0) & (body == 0) & (dfb >= SPLIT * r)).astype(np.uint8)
+def _wrist_from_fingers(resb, dfb, c, r, min_fingers):
+    """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few). ``resb``: the
+    hand's pixels outside the body and at least SPLIT r away from it (bool)."""
+    res = resb.view(np.uint8)
     k, lab, st, _ = _cc_stats(res)
     if k < 3:
         return None
@@ -540,7 +541,7 @@ def _wrist_drop(m: np.ndarray, along: np.ndarray, r: float, t_entry: float):
     enters the picture (``t_entry``, px along the same axis). None without such a wrist (no arm entering the
     picture, an arm as wide as the hand, the end of the blob)."""
     step = 0.1 * r
-    t = along[m > 0]
+    t = along[m.view(np.bool_)]   # (m is 0/1)
     t = t[(t >= 0.6 * r) & (t < 5.1 * r)]
     if len(t) < 10:
         return None
@@ -562,7 +563,7 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     of the hand 0.6-2.4 r towards the arm, when it is clearly narrower than the palm and the arm continues beyond
     it; None otherwise (no forearm in view)."""
     step = 0.1 * r
-    t = along[m > 0]
+    t = along[m.view(np.bool_)]   # (m is 0/1)
     t = t[(t >= 0.4 * r) & (t < 2.8 * r)]
     if len(t) < 10:
         return None
@@ -643,7 +644,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             d0 = float(dp.flat[q])
             if d0 > gp:
                 continue
-            wpc = 2.0 * cv2.minMaxLoc(cv2.distanceTransform(cv2.copyMakeBorder(piece.astype(np.uint8), 1, 1, 1, 1,
+            wpc = 2.0 * cv2.minMaxLoc(cv2.distanceTransform(cv2.copyMakeBorder(piece.view(np.uint8), 1, 1, 1, 1,
                                                                       cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2, 3))[1]
             # finger-like only: thin, elongated, its long axis pointing at the palm (a skin speck near the hand,
             # a piece of the other hand, a cuff, are not)
@@ -675,9 +676,11 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     else:
         dt_in = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_REPLICATE), cv2.DIST_L2,
                                       3)[1:-1, 1:-1]
-    core = (dt_in > ko).astype(np.uint8)
-    body = ((cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= ko) & (m > 0)).astype(np.uint8) if core.any() \
+    mb = m.view(np.bool_)   # (m is 0/1: the hand as a bool array without a comparison pass)
+    core = (dt_in > ko).view(np.uint8)
+    body = ((cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= ko) & mb).view(np.uint8) if core.any() \
         else np.zeros_like(m)
+    bodyb = body.view(np.bool_)
     gx = np.arange(W, dtype=np.float32) - np.float32(c[0])
     gy = np.arange(H, dtype=np.float32) - np.float32(c[1])
 
@@ -687,17 +690,20 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     if entry is not None and np.hypot(*(entry[1] - c)) > 0.5 * r:
         wdir = _unit(entry[1] - c)
     dfb = cv2.distanceTransform(1 - body, cv2.DIST_L2, 3)   # (body is uint8: 1 - body is uint8 already)
+    # the residual: hand pixels outside the body, at least SPLIT r away from it (the wrist-from-fingers look and the
+    # fingers below share it)
+    resb = mb & ~bodyb & (dfb >= SPLIT * r)
     if wdir is None:
         # no arm through a border: fingers point away from the wrist — with WRIST_FINGERS or more clear fingers
         # (thin residual parts sticking out FINGER_LEN r, tips beyond TIP_MIN r) the wrist is opposite their mean
         # direction
-        wdir = _wrist_from_fingers(m, body, dfb, c, r, WRIST_FINGERS)
+        wdir = _wrist_from_fingers(resb, dfb, c, r, WRIST_FINGERS)
     if wdir is None:
         d2 = gx[None, :] ** 2 + gy[:, None] ** 2
-        outb = (body > 0) & (d2 > (RING * r) ** 2)
+        outb = bodyb & (d2 > (RING * r) ** 2)
         best = None
         if outb.any():
-            k, lab2, st2, cen2 = _cc_stats(outb.astype(np.uint8))
+            k, lab2, st2, cen2 = _cc_stats(outb.view(np.uint8))
             for j in range(1, k):
                 a = float(st2[j, cv2.CC_STAT_AREA])
                 if a > 0.6 * r * r and (best is None or a > best[0]):
@@ -709,7 +715,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
 
     # 3a. single fingers (or a few touching ones): residual pixels at least SPLIT r away from the body (this
     # drops slivers along the edge and separates spread fingers joined by webbing)
-    res = ((m > 0) & (body == 0) & handside & (dfb >= SPLIT * r)).astype(np.uint8)
+    res = (resb & handside).view(np.uint8)
     fingers = []
     protrusions = []
     ys, xs = np.nonzero(res)
@@ -771,7 +777,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                 f_["n"] = max(f_["n"], min(4, _band_runs(xs[sel], ys[sel], dfb, f_["len"], r)))
     # 3b. a block of fingers held together: the body reaching far beyond the palm along the hand axis; it counts
     # by the width it spans
-    proj = -along  # towards the fingers
+    # (the distance towards the fingers is -along: the comparisons below are written on along, exactly the same)
     b0 = BLOCK_START * r
     block = None
     reach = width = tdrop = None
@@ -798,11 +804,11 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             if shift <= 0.0:
                 break
             b0 = BLOCK_START * r - shift
-        bsel = (body > 0) & handside & (proj >= b0)
+        bsel = bodyb & handside & (along <= -b0)
         if not bsel.any():
             break
         by, bx = np.nonzero(bsel)
-        bp = proj[by, bx]
+        bp = -along[by, bx]   # towards the fingers
         reach = float(bp.max())
         far_tip = max((f_["dtip"] for f_ in fingers), default=0.0)
         # (a block far shorter than the separate fingers is the base they grow from: a long palm, curled fingers)
@@ -905,13 +911,13 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     px0, py0 = max(0, int(math.floor(c[0] - rr))), max(0, int(math.floor(c[1] - rr)))
     px1, py1 = min(W, int(math.ceil(c[0] + rr)) + 1), min(H, int(math.ceil(c[1] + rr)) + 1)
     gxs, gys = gx[px0:px1], gy[py0:py1]
-    palm = (body[py0:py1, px0:px1] > 0) & handside[py0:py1, px0:px1] & \
+    palm = bodyb[py0:py1, px0:px1] & handside[py0:py1, px0:px1] & \
         ((gxs[None, :] ** 2 + gys[:, None] ** 2) <= rr ** 2)
     if block is not None:
-        palm &= proj[py0:py1, px0:px1] < BLOCK_START * r
+        palm &= along[py0:py1, px0:px1] > -(BLOCK_START * r)
     c_out, r_out = c, r
     if palm.any():
-        dtp = cv2.distanceTransform(cv2.copyMakeBorder(palm.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT,
+        dtp = cv2.distanceTransform(cv2.copyMakeBorder(palm.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT,
                                                        value=0), cv2.DIST_L2, 3)[1:-1, 1:-1]
         _, rp, _, lp = cv2.minMaxLoc(dtp)
         if rp >= 0.6 * r:
@@ -927,7 +933,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         wrist = c + wdir * tw
 
     # hand outline without the forearm
-    hand_m = ((m > 0) & handside).astype(np.uint8)
+    hand_m = (mb & handside).view(np.uint8)
     cs, _ = cv2.findContours(hand_m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
         return None
@@ -937,7 +943,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         cl = lab3[int(c[1]), int(c[0])]
         if cl == 0:
             cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
-        keep_m = (lab3 == cl).astype(np.uint8)
+        keep_m = (lab3 == cl).view(np.uint8)
         if pieces is not None:
             keep_m |= hand_m & pieces
         hand_m = keep_m
