@@ -152,12 +152,23 @@ class DepthSegmenter:
         self._cache = None
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
+        self.last_tips = 0        # low-res pixels the last full pass added by _extend_thin
         self.roi = True           # colour and gate on the gate's bounding box only (False: the whole frame, same masks)
         # real-skin hand masks inside the gate (handmask.HandMasker: the near/far ratio's mask, grown by the learnt
         # skin model where it is full of holes; None: the near/far ratio alone)
         from .handmask import HandMasker
 
         self.handmask = HandMasker()
+        # thin skin parts leaving the near region (fingertips SGBM gave the background's disparity), verified by
+        # stereo: see _extend_thin; steps from the near region, 0: off. OFF by default: measured (bench_tracking,
+        # tips 8 against 0) held-out static seed 23 centre 13.8 -> 9.6 mm, demo 8.2 -> 7.6 mm (p95 20.0 -> 11.8)
+        # and its fingertips p95 23.1 -> 12.1 mm, but demo pose rate 93.9 -> 89.8 % and normal 2.3 -> 2.9 deg
+        # (tracking mode), and on two new held-out statics (seeds 57/63, skin-coloured walls, grey fingertips) the
+        # features' reading of the changed masks lost the anchor (s57 tracking 95 -> 0 %: frame 0 read 'other';
+        # s63 independent 4 -> 0 of 20 frames open)
+        self.tips = 0
+        self.tip_width = 0.8   # widest row run of such a part, in palm radii (the near region's largest inscribed)
+        self.tip_tol = 1.5     # its two edges in the right view at the hand's disparity, within this (low-res px)
 
     def _half(self, img):
         """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
@@ -310,6 +321,10 @@ class DepthSegmenter:
         # P(near | colour) against the far region and, weighted up, the ring of background around the near one
         ratio = (255.0 * self.hist[0] / (self.hist[0] + self.hist[1] + self.far_weight * self.hist[2] + 1e-6)
                  ).astype(np.float32)
+        self.last_tips = 0
+        if self.tips:
+            near0 = near
+            near, d = self._extend_thin(ll, rl, ycc, d, near, ratio, left)
         # the near region in the right view: shift the left one's pixels by their disparity
         ys, xs = np.nonzero(near)
         near_r = np.zeros_like(near)
@@ -324,6 +339,10 @@ class DepthSegmenter:
             # between the pointer and the anchor touching it vanished (demo frames 33-37: merged blob, identity
             # swap; pose rate 93.9 -> 75.5 %)
             dq[:, :B] = 0
+        if self.last_tips:
+            # the thin parts' disparities are the hand's assumed, not measured: they gate, but do not split (with
+            # the nearest disparity around them - the pointer's, next to the anchor's fingers - they did)
+            dq[(near > 0) & (near0 == 0)] = 0
         dq_r = np.zeros_like(dq)
         dq_r[ys[ok], xr[ok]] = dq[ys[ok], xs[ok]]
         # what the other views need, at input work resolution (also reused by the frames in between)
@@ -333,6 +352,112 @@ class DepthSegmenter:
                           cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
         self._cache = (ratio, cache)
         return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
+
+    def _extend_thin(self, ll, rl, ycc_l, d, near, ratio, image=None):
+        """Grow the low-res near region (0/1) into thin skin-coloured parts that leave it - fingertips, which SGBM
+        at 1/4 resolution gives the background's disparity - and give them the hand's disparity (the largest near
+        disparity within ``tips`` px, a box). A row run of skin (the hand mask's table, else the near/far ratio)
+        in the left view joins when it holds a pixel within that reach, is thin (2 px to ``tip_width`` palm radii,
+        the near region's largest inscribed circle: a finger, not a face or a wall), the right view has a skin run
+        with both its edges at that disparity (within ``tip_tol`` px) but not also at the disparity SGBM gave it
+        (a skin-coloured textured wall matches at its own depth), and it connects to the near region. A
+        skin-coloured face just beyond the gate is wide (its runs merge with a finger in front of it) and its edges
+        in the right view are not the finger's: it does not join; nor do horizontal fingers (a rectified pair sees
+        no disparity along a row run). Works on the crop around the near region only (~10 % of a full pass)."""
+        import cv2
+
+        T = int(self.tips)
+        H, W0 = near.shape
+        bx, by, bw, bh = cv2.boundingRect(near)
+        if bw == 0:
+            return near, d
+        # the crop: rows within reach of the near region; columns as well, plus what the right view needs (a run
+        # the crop cuts is then always too wide to join, or its right edge too far away to match)
+        y0, y1 = max(0, by - T), min(H, by + bh + T)
+        r = float(cv2.distanceTransform(near[by:by + bh, bx:bx + bw], cv2.DIST_L2, 3).max())
+        wmax = max(3.0, self.tip_width * r)
+        wpad = int(math.ceil(wmax)) + 2
+        d_hi = float(cv2.minMaxLoc(d, near)[1])
+        x0 = max(0, bx - T - int(math.ceil(d_hi)) - wpad)
+        x1 = min(W0, bx + bw + T + wpad)
+        W = x1 - x0
+        nr = near[y0:y1, x0:x1]
+        if self.handmask is not None:
+            lut = self.handmask.table(self.hist, image)  # (the same table _views reads: built once per pass)
+            thr = 100
+        else:
+            lut, thr = ratio, 128
+        sl = cv2.calcBackProject([np.ascontiguousarray(ycc_l[y0:y1, x0:x1])], [1, 2], lut, [0, 256, 0, 256], 1) > thr
+        # the nearest (largest) near disparity within reach, in quarter pixels (uint8: OpenCV's fast dilation)
+        dq = cv2.multiply(cv2.convertScaleAbs(d[y0:y1, x0:x1], alpha=4.0), nr)  # (near: d > 0, rounded, saturated)
+        dc = cv2.dilate(dq, np.ones((2 * T + 1, 2 * T + 1), np.uint8))
+        q_min = int(math.ceil(4.0 * self.d_min))
+        reach = sl & (dc >= q_min) & (nr == 0)  # skin within reach of the near region, not near yet
+        if not reach.any():
+            return near, d
+        ycc_r = cv2.cvtColor(np.ascontiguousarray(rl[y0:y1, x0:x1]), cv2.COLOR_BGR2YCrCb)
+        sr = cv2.calcBackProject([ycc_r], [1, 2], lut, [0, 256, 0, 256], 1) > thr
+        h, P = y1 - y0, W + 1  # rows are flattened with a False column after each: no run crosses rows
+
+        def runs(m):  # the row runs of True: flat first index, flat last index + 1 (raster order)
+            e = np.zeros((h, W + 2), np.int8)
+            e[:, 1:-1] = m
+            df = (e[:, 1:] - e[:, :-1]).ravel()
+            return np.flatnonzero(df == 1), np.flatnonzero(df == -1)
+
+        # the left view's thin skin runs that hold such pixels
+        ls, le = runs(sl)
+        ry, rs = np.divmod(ls, P)
+        re_ = le - ry * P
+        I = cv2.integral(reach.view(np.uint8))
+        n_reach = I[ry + 1, re_] - I[ry + 1, rs] - I[ry, re_] + I[ry, rs]
+        mid = (rs + re_ - 1) // 2
+        dv = dc[ry, mid] * 0.25
+        ok = ((re_ - rs) <= wmax) & ((re_ - rs) >= 2) & (n_reach > 0) & (dv >= self.d_min)
+        if not ok.any():
+            return near, d
+        ls, le, ry, rs, re_, dv, mid = ls[ok], le[ok], ry[ok], rs[ok], re_[ok], dv[ok], mid[ok]
+        # the right view's skin run at that disparity: both edges where the left run's are, shifted by it
+        qs, qe = runs(sr)
+        if len(qs) == 0:
+            return near, d
+        def matched(disp):  # the right view's run at disparity ``disp`` has both edges of the left run, shifted
+            x = np.round(mid - disp).astype(np.int64)
+            pos = ry * P + np.clip(x, 0, W - 1)
+            kk = np.clip(np.searchsorted(qs, pos, side="right") - 1, 0, len(qs) - 1)
+            m = (x >= 0) & (x < W) & (pos < qe[kk]) & (qs[kk] <= pos)
+            m &= np.abs(qs[kk] - (ls - disp)) <= self.tip_tol
+            return m & (np.abs(qe[kk] - (le - disp)) <= self.tip_tol)
+
+        ok = matched(dv)
+        # ... and not equally well at the disparity SGBM gave it (a textured wall of skin colour, matched at its own
+        # depth, has runs whose edges fit any disparity near it by chance less often than its true one)
+        da = d[y0 + ry, x0 + mid]
+        alt = (da >= 0) & (np.abs(da - dv) > 2 * self.tip_tol)
+        ok &= ~(alt & matched(da))
+        if not ok.any():
+            return near, d
+        # the accepted runs' pixels outside the near region, as a mask (starts +1, ends -1, summed along)
+        acc = np.zeros(h * P + 1, np.int8)
+        acc[ls[ok]] = 1
+        acc[le[ok]] = -1
+        add = np.cumsum(acc[:-1], dtype=np.int8).reshape(h, P)[:, :W].view(np.uint8) & (1 - nr)
+        # ... those connected to it
+        n, lab = cv2.connectedComponents(add, connectivity=8, ltype=cv2.CV_16U)
+        if n <= 1:
+            return near, d
+        keep = np.zeros(n, bool)
+        keep[lab[(cv2.dilate(nr, np.ones((3, 3), np.uint8)) > 0) & (add > 0)]] = True
+        keep[0] = False
+        ext = keep.view(np.uint8)[lab]
+        self.last_tips = int(cv2.countNonZero(ext))
+        if not self.last_tips:
+            return near, d
+        near = near.copy()
+        d = d.copy()
+        near[y0:y1, x0:x1] |= ext
+        np.copyto(d[y0:y1, x0:x1], dc.astype(np.float32) * 0.25, where=ext > 0)
+        return near, d
 
     def _extra(self) -> int:
         """Gate widening (work pixels) for the hands' motion over the reused pairs: the same on every pair, fresh
