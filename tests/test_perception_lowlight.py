@@ -52,20 +52,26 @@ def test_well_exposed_picture_is_left_exactly_as_it_was():
     assert normalise_exposure(raw) is raw
 
 
-def test_normalise_exposure_scales_chroma_with_luminance():
-    # a dark picture: most pixels Y 30, a skin-like patch whose chroma shrank with the exposure, a bright window
-    ycc = np.full((64, 64, 3), (30, 128, 128), np.uint8)
-    ycc[10:30, 10:30] = (30, 132, 126)   # Cr +4, Cb -2 at Y 30
+def test_normalise_exposure_scales_dark_chroma_up_to_normal_exposure():
+    # a dark picture: most pixels Y 30, a skin-like patch whose chroma shrank with the exposure, a dim patch, a
+    # well-lit hand (as under a desk lamp) and a bright window
+    ycc = np.full((64, 96, 3), (30, 128, 128), np.uint8)
+    ycc[4:24, 4:24] = (30, 132, 126)     # Cr +4, Cb -2 at Y 30
+    ycc[4:24, 40:60] = (80, 134, 125)    # Cr +6, Cb -3 at Y 80
+    ycc[40:60, 4:24] = (150, 140, 122)   # Cr +12, Cb -6 at Y 150
     ycc[40:60, 40:60] = (250, 129, 127)  # near white
     g = exposure_gamma(ycc)
     assert 0.4 <= g < 1.0
-    out = normalise_exposure(ycc, g)
-    y, cr, cb = (out[20, 20].astype(int) - (0, 128, 128))
-    gain = y / 30.0
-    assert 2.0 <= gain <= skin_mod.EXPOSURE_MAX_GAIN + 0.05   # the dark patch brightened
-    assert abs(cr - 4 * gain) <= 1.0 and abs(cb + 2 * gain) <= 1.0   # chroma scaled like the luminance
-    assert out[50, 50, 0] >= 249 and abs(int(out[50, 50, 1]) - 129) <= 1   # bright parts keep gain ~1
-    assert np.array_equal(out[0, 0], (y, 128, 128))   # grey stays grey
+    out = normalise_exposure(ycc, g).astype(int) - (0, 128, 128)
+    cap, ref = skin_mod.EXPOSURE_MAX_GAIN, skin_mod.EXPOSURE_CHROMA_Y
+    k = min(cap, ref / 30.0)
+    assert out[14, 14, 0] > 60                                          # the dark patch brightened
+    assert abs(out[14, 14, 1] - 4 * k) <= 1 and abs(out[14, 14, 2] + 2 * k) <= 1   # its chroma x min(cap, 120/Y)
+    k = ref / 80.0
+    assert abs(out[14, 50, 1] - 6 * k) <= 1 and abs(out[14, 50, 2] + 3 * k) <= 1
+    assert tuple(out[50, 14, 1:]) == (12, -6)                           # a well-lit hand keeps its chroma
+    assert out[50, 50, 0] >= 249 and tuple(out[50, 50, 1:]) == (1, -1)   # so does the window
+    assert tuple(out[30, 80, 1:]) == (0, 0)                             # grey stays grey
 
 
 @pytest.mark.parametrize("name", ["1528664299.56_pic00083.jpg", "1528664299.56_pic00036.jpg"])

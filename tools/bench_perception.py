@@ -58,17 +58,22 @@ DARK_VARIANTS = {
     "gain 0.35": "every pixel x0.35 (exposure set for a scene 3x brighter)",
     "backlit (Y^2)": "luminance Y -> 255 (Y/255)^2, colour ratios kept: mid tones (the hand) dark, bright parts "
                      "(windows, lamps, walls) stay bright",
+    "spotlit": "the room x0.3, the hand (its grabCut mask, dilated and feathered) as captured: a well-lit hand in a "
+               "dark room must not be harmed by the exposure normalisation",
 }
 DARK_SKIP_MEAN_Y = 80.0  # photos already darker than this (the two real dark photos) are not darkened again
 
 
-def darken(img: np.ndarray, variant: str, seed: int = 0) -> np.ndarray:
+def darken(img: np.ndarray, variant: str, seed: int = 0, hand=None) -> np.ndarray:
     """An honestly under-exposed version of a real photo: an exposure change (all channels scaled alike, so that
     chroma shrinks with luminance as in a real under-exposed capture), sensor noise (sigma 1.5 levels) and a JPEG
     round trip at quality 80 (re-quantised chroma)."""
     f = img.astype(np.float32)
     if variant == "gain 0.35":
         f *= 0.35
+    elif variant == "spotlit":
+        m = cv2.dilate(hand, np.ones((15, 15), np.uint8)).astype(np.float32) / 255.0
+        f *= (0.3 + 0.7 * cv2.GaussianBlur(m, (31, 31), 0))[..., None]
     elif variant == "backlit (Y^2)":
         y = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(np.float32)
         g = np.maximum(y, 1.0) / 255.0  # Y' / Y = Y / 255
@@ -91,7 +96,11 @@ def eval_real(model_for=None, label="bundled", sheet=None, verbose=False, varian
         if variant is not None:
             if float(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).mean()) < DARK_SKIP_MEAN_Y:
                 continue
-            img = darken(img, variant, seed=i + 1000 * k)
+            hand = None
+            if variant == "spotlit":
+                from train_skin_model import cached_hand_mask
+                hand = cached_hand_mask(r["file"], img, r["box"])
+            img = darken(img, variant, seed=i + 1000 * k, hand=hand)
         model = model_for(r) if model_for else None
         det = HandDetector(skin_model=SkinModel(model=model) if model is not None else None)
         hands = det.detect(img)

@@ -7,8 +7,8 @@ histograms over (Cr, Cb) of YCrCb (128x128 bins, i.e. 2 levels per bin).
   ``MAX_SHIFT`` so that a close-up full of skin is not "corrected" into grey). The bundled histograms were learnt
   in the same shifted space (``tools/train_skin_model.py``).
 * Under-exposure (a bright window or lamp set the camera's exposure, mean luminance below ``EXPOSURE_BELOW``): the
-  picture's exposure is normalised first (:func:`exposed_ycc`: tone curve on Y, each pixel's chroma scaled by the
-  same gain as its luminance, after a light chroma denoise); well-exposed pictures are left exactly as they were.
+  picture's exposure is normalised first (:func:`exposed_ycc`: tone curve on Y, a dark pixel's chroma scaled up to
+  what it would be at luminance ~120, after a light chroma denoise); well-exposed pictures are left as they were.
 * S = generic learnt skin histogram (blended with a broad literature prior when it was trained), optionally mixed
   with a *person* histogram learnt from the detected face or from the palm disc of tracked hands (HandyAR-style
   re-learning, exponential forgetting across a sequence).
@@ -110,16 +110,19 @@ def shifted_ycc(bgr: np.ndarray) -> np.ndarray:
 # Under-exposure (a window or lamp behind the hand set the camera's exposure): the hand's chroma (Cr-128, Cb-128)
 # shrinks with its luminance and falls out of the skin histogram learnt at normal exposure. The exposure is
 # normalised before the chroma model: a tone curve Y -> 255 (Y/255)^gamma brings the picture's mean luminance to
-# EXPOSURE_TARGET, and each pixel's chroma is scaled by the same factor Y'/Y as its luminance (an exposure change
-# scales all three channels alike), so that a dark hand gets back the chroma it would have at normal exposure while
-# bright parts (the window, the lamp) keep gain ~1. Pictures whose mean luminance is at least EXPOSURE_BELOW are
-# left exactly as they were (one mean over a sparse grid).
+# EXPOSURE_TARGET, and each dark pixel's chroma is scaled by EXPOSURE_CHROMA_Y / Y (an exposure change scales all
+# three channels alike), so that a dark hand gets back the chroma it would have at normal exposure while well-lit
+# parts (the window, the lamp, a hand under a desk lamp) keep their chroma. Pictures whose mean luminance is at least
+# EXPOSURE_BELOW are left exactly as they were (one mean over a sparse grid).
 EXPOSURE_BELOW = 85.0    # mean Y (every 8th pixel) below which a picture counts as under-exposed (the 24 photos:
 # 106-158, the two dark ones 56 and 62)
 EXPOSURE_TARGET = 130.0  # mean Y the tone curve aims at (the training photos: mean Y 106-158)
 EXPOSURE_MIN_GAMMA = 0.4  # strongest curve (mean Y ~33 and darker)
 EXPOSURE_MAX_GAIN = 3.0  # at most this gain per pixel: the darkest pixels are mostly noise, and dark hair or wood
 # lifted further takes on skin chroma (measured on the darkened photos: 5.0 found fewer hands and reported faces)
+EXPOSURE_CHROMA_Y = 120.0  # a pixel's chroma is scaled by EXPOSURE_CHROMA_Y / Y (1 .. EXPOSURE_MAX_GAIN); measured on
+# the darkened photos (2 seeds; found/count right of 44): the curve's own gain Y'/Y 43/36 gain 0.35, 33/20 backlit,
+# 43/30 spotlit (base 44/34); 120: 43/39, 41/30, 44/38; 80 / 100 / 140 lower or a false hand on the real photos
 EXPOSURE_BLUR = 5  # Gaussian kernel smoothing the chroma of an under-exposed picture before the gain (a few
 # JPEG-quantised levels; measured on the darkened photos: 3 and 7 worse, 0 more false hands)
 
@@ -139,8 +142,12 @@ def _exposure_luts(gamma_q: int) -> tuple:
     gamma = gamma_q / 100.0
     y = np.arange(256, dtype=np.float32)
     yn = 255.0 * (np.maximum(y, 0.5) / 255.0) ** gamma
-    gain = np.minimum(yn / np.maximum(y, 0.5), EXPOSURE_MAX_GAIN)
-    y_lut = np.clip(y * gain + 0.5, 0, 255).astype(np.uint8)
+    gy = np.minimum(yn / np.maximum(y, 0.5), EXPOSURE_MAX_GAIN)
+    y_lut = np.clip(y * gy + 0.5, 0, 255).astype(np.uint8)
+    # the chroma gain lifts a pixel to EXPOSURE_CHROMA_Y, not along the curve: the skin histogram was learnt on
+    # hands at luminance ~60-150 whose chroma does NOT grow with their luminance, so a well-lit hand in a dark room
+    # must keep its chroma (gain 1 from EXPOSURE_CHROMA_Y up) while a dark one gets what it would have at ~120
+    gain = np.clip(EXPOSURE_CHROMA_Y / np.maximum(y, 0.5), 1.0, EXPOSURE_MAX_GAIN)
     return y_lut, gain.astype(np.float32)
 
 
