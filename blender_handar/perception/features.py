@@ -349,14 +349,20 @@ def _component(m: np.ndarray):
     return filled, raw_area, (n, lab, stats, cents, main)
 
 
-def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | None:
+def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None) -> Hand | None:
     """Features of the single hand in ``mask`` (non-zero = hand; the largest component is used, with small pieces
     right next to it, e.g. fingertips cut off by an occluder).
 
     ``mask`` may be a crop of a larger image: ``offset`` (x0, y0) is its position and ``image_size`` (w, h) the
     size of the whole image, so that only the true image borders count as the place the arm enters. The mask is
     cropped to the hand and resampled so that the palm radius is about ``WORK_RADIUS`` pixels (small masks are
-    enlarged with smoothing, big ones reduced), so the rules below see the same shape at any input resolution."""
+    enlarged with smoothing, big ones reduced), so the rules below see the same shape at any input resolution.
+
+    ``give_up(r, area_ratio)``, when given, is asked once the palm circle is known, with bounds of what the hand
+    would report: ``r`` >= its ``palm_radius`` and ``area_ratio`` <= its ``details["area_ratio"]`` (the later steps
+    only ever move the circle to a smaller one; both in the same expressions as reported). When it answers True,
+    None is returned at once: a caller that would reject the hand for those values anyway (a palm too small, a
+    blob far from compact: thin strands of noise enlarged up to 6x cost several ms) saves the rest of the work."""
     m = np.asarray(mask)
     if m.ndim == 3:
         m = m.max(axis=2)
@@ -399,12 +405,13 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None) -> Hand | Non
     else:
         mn, sx, sy = m, 1.0, 1.0
     # image border positions in the analysis frame
-    hand = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy)
+    gu = None if give_up is None else (lambda r_, ar_: give_up(r_ / sx, ar_))   # (r / 1.0 == r: as reported)
+    hand = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, give_up=gu)
     if TOP_ENTRY_RECHECK and hand is not None and hand.extended_fingers == 0 and hand.details.get("top_entry"):
         # an "arm" through the top border (the least likely side) with nothing sticking out may be fingers leaving
         # the picture, the real arm cut inside it (a sleeve): analysed again without that entry, kept when two or
         # more fingers then stand out towards the top
-        h2 = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, no_top_entry=True)
+        h2 = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, no_top_entry=True, give_up=gu)
         if h2 is not None and h2.extended_fingers >= 2:
             hand = h2
     if hand is None:
@@ -576,7 +583,7 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
 
 
 def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=None,
-             no_top_entry: bool = False) -> Hand | None:
+             no_top_entry: bool = False, give_up=None) -> Hand | None:
     m_in = m
     comp = _component(m)
     if comp is None:
@@ -596,6 +603,10 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     if r < 1.5:
         return None
     c = np.array(cmax, np.float64)
+    if give_up is not None and give_up(r, area0 / (math.pi * r * r)):
+        # (every later palm circle - a wide part, the palm by the fingers, the relocated one - is at most this big:
+        # the reported radius is at most r and the area ratio at least this one)
+        return None
     entry = _arm_entry(m, r, int(round(ox)), int(round(oy)), int(round(iw)), int(round(ih)))
     top_entry = entry is not None and entry[1][1] + oy <= max(2, int(round(ENTRY_BAND * r))) + 0.5
     if top_entry and no_top_entry:
@@ -849,7 +860,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                     if vals[q] >= BLOCK_PALM_MIN * r:
                         # (kept only when fingers stand out from there: a hand cut by the border whose visible
                         # fingers form the "block" would read as a fist)
-                        h2 = _analyse(m_in, ox, oy, iw, ih, no_top_entry=no_top_entry,
+                        h2 = _analyse(m_in, ox, oy, iw, ih, no_top_entry=no_top_entry, give_up=give_up,
                                       force=(np.array([bx[far_][q], by[far_][q]], np.float64), float(vals[q])))
                         if h2 is not None and h2.extended_fingers >= 1:
                             return h2
