@@ -751,7 +751,8 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             sel_j = order_[starts[j - 1]:starts[j]]
             i = int(sel_j[-1])
             tv = np.array([rx[i], ry[i]])
-            ang = abs(_ang(fdir, tv))
+            ang_s = _ang(fdir, tv)
+            ang = abs(ang_s)
             width = a / max(L - SPLIT * r, 0.5)
             protrusions.append((round(L / r, 2), round(float(dc[i] / r), 2), round(math.degrees(ang)),
                                 round(width / r, 2)))
@@ -767,7 +768,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             width = max(width, 0.5 * (bw[0] + bw[1]))
             fingers.append({"n": 1, "tip": np.array([xs[i], ys[i]], np.float64), "dtip": float(dc[i]), "len": L,
                             "width": width, "sel": sel_j, "kind": "residual",
-                            "angle": _ang(fdir, tv)})
+                            "angle": ang_s})
         pts_res = (xs, ys, rx, ry, dc)
         if len(fingers) == 1 and abs(fingers[0]["angle"]) > math.radians(SIDE_ANGLE) \
                 and fingers[0]["dtip"] < SIDE_TIP_MIN * r:
@@ -970,9 +971,10 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         except cv2.error:
             defects = None
         if defects is not None:
-            for s_, e_, f_, dpt in defects[:, 0]:
+            dfs = defects[:, 0]
+            for s_, e_, f_, dpt in dfs[dfs[:, 3] / 256.0 > 0.5 * r]:   # (the depth test first, for all at once)
                 p = cnt[f_, 0].astype(np.float64)
-                if dpt / 256.0 > 0.5 * r and math.hypot(p[0] - c[0], p[1] - c[1]) < 2.2 * r \
+                if math.hypot(p[0] - c[0], p[1] - c[1]) < 2.2 * r \
                         and (p[0] - c[0]) * wdir[0] + (p[1] - c[1]) * wdir[1] < 0.5 * r:
                     valleys.append(p)
 
