@@ -160,15 +160,19 @@ class DepthSegmenter:
 
         self.handmask = HandMasker()
         # thin skin parts leaving the near region (fingertips SGBM gave the background's disparity), verified by
-        # stereo: see _extend_thin; steps from the near region, 0: off. OFF by default: measured (bench_tracking,
-        # tips 8 against 0) held-out static seed 23 centre 13.8 -> 9.6 mm, demo 8.2 -> 7.6 mm (p95 20.0 -> 11.8)
-        # and its fingertips p95 23.1 -> 12.1 mm, but demo pose rate 93.9 -> 89.8 % and normal 2.3 -> 2.9 deg
-        # (tracking mode), and on two new held-out statics (seeds 57/63, skin-coloured walls, grey fingertips) the
-        # features' reading of the changed masks lost the anchor (s57 tracking 95 -> 0 %: frame 0 read 'other';
-        # s63 independent 4 -> 0 of 20 frames open)
+        # stereo: see _extend_thin; steps from the near region, 0: off. OFF by default. Measured (bench_tracking,
+        # tracking mode, tips 8 / tip_rows 3 against off): held-out static seed 23 centre 13.8 -> 11.1 mm
+        # (independent 17.8 -> 15.8, p95 27.1 -> 21.7), demo 8.2 -> 7.3 mm (p95 20.0 -> 12.2), fingertips p95
+        # 23.1 -> 15.7 mm, pose rates equal on the 9 bench sessions; but palm normals a little worse (demo 2.3 ->
+        # 2.5, seed 23 4.1 -> 4.6 deg, real photos' open hands 2.0 -> 2.2 deg: the plane fit takes the fingers'
+        # outline, and a complete finger is not in the palm plane - ground-truth masks give demo 2.8 deg too), and
+        # a new held-out static (seed 63, a rod across the fingers) lost its 4 of 20 frames read open (independent;
+        # 0 % in tracking mode either way): +7 px on a fingertip flipped the features' reading
         self.tips = 0
         self.tip_width = 0.8   # widest row run of such a part, in palm radii (the near region's largest inscribed)
         self.tip_tol = 1.5     # its two edges in the right view at the hand's disparity, within this (low-res px)
+        self.tip_rows = 3      # pieces of fewer rows are left out (a 1-2 row cap moves the far end by less than
+        # the mask's own noise, and flipped the features' reading: without it demo pose rate 93.9 -> 89.8 %)
 
     def _half(self, img):
         """The image at half resolution by INTER_AREA's 2x fast path (~0.2 ms for 640x480, against ~1.2-1.7 ms
@@ -443,12 +447,13 @@ class DepthSegmenter:
         acc[le[ok]] = -1
         add = np.cumsum(acc[:-1], dtype=np.int8).reshape(h, P)[:, :W].view(np.uint8) & (1 - nr)
         # ... those connected to it
-        n, lab = cv2.connectedComponents(add, connectivity=8, ltype=cv2.CV_16U)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(add, connectivity=8, ltype=cv2.CV_16U)
         if n <= 1:
             return near, d
         keep = np.zeros(n, bool)
         keep[lab[(cv2.dilate(nr, np.ones((3, 3), np.uint8)) > 0) & (add > 0)]] = True
         keep[0] = False
+        keep &= st[:, cv2.CC_STAT_HEIGHT] >= self.tip_rows  # (a shorter piece: below the mask's own noise)
         ext = keep.view(np.uint8)[lab]
         self.last_tips = int(cv2.countNonZero(ext))
         if not self.last_tips:

@@ -22,6 +22,7 @@ def _seg():
     seg = DepthSegmenter(StereoRig(StereoCalibration.rectified_identity(K, B, (W, H)), rectified_input=True))
     seg.handmask = None  # the near/far ratio's table (below) decides what is skin
     seg.tips = 8
+    seg.tip_rows = 1
     return seg
 
 
@@ -88,6 +89,19 @@ def test_fingertips_join_with_the_hands_disparity():
     assert np.all(np.abs(d2[got & tips] - D_HAND) < 0.3)   # with the hand's disparity
     assert np.array_equal(got[near > 0], np.ones(int(near.sum()), bool))  # the near region itself is kept
     assert seg.last_tips == int((got & tips).sum())
+
+
+def test_pieces_of_fewer_than_tip_rows_rows_are_left_out():
+    ll, rl, hand, near, d = _scene()
+    near[20:40] = hand[20:40]                          # only the top 2 rows of every finger are missing
+    d[near > 0] = D_HAND
+    seg = _seg()
+    ycc = cv2.cvtColor(ll, cv2.COLOR_BGR2YCrCb)
+    out, _ = seg._extend_thin(ll, rl, ycc, d, near, _ratio(ll))
+    assert seg.last_tips == int((hand & (near == 0)).sum()) > 0
+    seg.tip_rows = 3
+    out, _ = seg._extend_thin(ll, rl, ycc, d, near, _ratio(ll))
+    assert np.array_equal(out, near) and seg.last_tips == 0
 
 
 def test_not_without_the_right_views_evidence():
