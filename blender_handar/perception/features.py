@@ -382,10 +382,15 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None)
     ox, oy = ox + x0, oy + y0
     # palm radius at the input scale (on a reduced copy when the crop is big)
     f = max(1, int(math.ceil(max(m.shape) / 160.0)))
-    q = m if f == 1 else (cv2.resize(m * 255, (max(3, m.shape[1] // f), max(3, m.shape[0] // f)),
-                                     interpolation=cv2.INTER_AREA) >= 128).astype(np.uint8)
-    r_in = float(cv2.distanceTransform(cv2.copyMakeBorder(q, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
-                                       cv2.DIST_L2, 3).max()) * f
+    m255 = None
+    if f == 1:
+        q = m
+    else:
+        m255 = m * 255
+        q = (cv2.resize(m255, (max(3, m.shape[1] // f), max(3, m.shape[0] // f)),
+                        interpolation=cv2.INTER_AREA) >= 128).view(np.uint8)
+    r_in = float(cv2.minMaxLoc(cv2.distanceTransform(cv2.copyMakeBorder(q, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
+                                                     cv2.DIST_L2, 3))[1]) * f
     if r_in < 1.5 or npx < 30:
         return None  # too small to be a hand (a palm needs a few pixels of radius)
     s = float(np.clip(WORK_RADIUS / r_in, 1.0 / 16, 6.0))
@@ -393,14 +398,15 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None)
         s = 1.0
     if s != 1.0:
         nw, nh = max(3, int(round(m.shape[1] * s))), max(3, int(round(m.shape[0] * s)))
+        if m255 is None:
+            m255 = m * 255
         if s > 1.0:
-            up = cv2.resize(m * 255, (nw, nh), interpolation=cv2.INTER_LINEAR)
+            up = cv2.resize(m255, (nw, nh), interpolation=cv2.INTER_LINEAR)
             k = 2 * int(round(0.5 * s)) + 1
             up = cv2.GaussianBlur(up, (k, k), 0)
-            mn = (up >= 128).astype(np.uint8)
+            mn = (up >= 128).view(np.uint8)
         else:
-            mn = (cv2.resize(m * 255, (nw, nh), interpolation=cv2.INTER_AREA)
-                  >= 128).astype(np.uint8)
+            mn = (cv2.resize(m255, (nw, nh), interpolation=cv2.INTER_AREA) >= 128).view(np.uint8)
         sx, sy = nw / float(m.shape[1]), nh / float(m.shape[0])
     else:
         mn, sx, sy = m, 1.0, 1.0
@@ -440,7 +446,8 @@ def _rescale(hand: Hand, sx: float, sy: float) -> Hand:
 
 def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r: float) -> int:
     """Largest number of separate pieces of a residual component within bands of distance from the body at 35 %,
-    55 % and 75 % of its length (0.15 r thick; pieces smaller than 0.02 r^2 ignored)."""
+    55 % and 75 % of its length (0.15 r thick; pieces smaller than 0.02 r^2 ignored); stops at 4 (the most a
+    component counts)."""
     x0, y0 = int(xs.min()), int(ys.min())
     sub = np.zeros((int(ys.max()) - y0 + 1, int(xs.max()) - x0 + 1), np.uint8)
     d = dfb[ys, xs]
@@ -454,6 +461,8 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
         sub[ys[on] - y0, xs[on] - x0] = 1
         k, _, st, _ = _cc_stats(sub)
         best = max(best, int(np.count_nonzero(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
+        if best >= 4:
+            break   # (the caller counts at most 4)
     return best
 
 
@@ -505,14 +514,17 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     return best[1], best[2]
 
 
-def _wrist_from_fingers(resb, dfb, c, r, min_fingers):
+def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     """Unit vector palm -> wrist opposite the mean direction of the clear fingers, or None (too few). ``resb``: the
-    hand's pixels outside the body and at least SPLIT r away from it (bool)."""
+    hand's pixels outside the body and at least SPLIT r away from it (bool). ``keep`` (a list) receives the
+    labelling and the pixel coordinates, (k, labels, stats, ys, xs), for the caller to reuse."""
     res = resb.view(np.uint8)
     k, lab, st, _ = _cc_stats(res)
+    ys, xs = np.nonzero(res)
+    if keep is not None:
+        keep.append((k, lab, st, ys, xs))
     if k < 3:
         return None
-    ys, xs = np.nonzero(res)
     labs = lab[ys, xs]
     length = np.zeros(k)
     np.maximum.at(length, labs, dfb[ys, xs])
@@ -704,11 +716,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     # the residual: hand pixels outside the body, at least SPLIT r away from it (the wrist-from-fingers look and the
     # fingers below share it)
     resb = mb & ~bodyb & (dfb >= SPLIT * r)
+    wff = []
     if wdir is None:
         # no arm through a border: fingers point away from the wrist — with WRIST_FINGERS or more clear fingers
         # (thin residual parts sticking out FINGER_LEN r, tips beyond TIP_MIN r) the wrist is opposite their mean
         # direction
-        wdir = _wrist_from_fingers(resb, dfb, c, r, WRIST_FINGERS)
+        wdir = _wrist_from_fingers(resb, dfb, c, r, WRIST_FINGERS, keep=wff)
     if wdir is None:
         d2 = gx[None, :] ** 2 + gy[:, None] ** 2
         outb = bodyb & (d2 > (RING * r) ** 2)
@@ -729,9 +742,15 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     res = (resb & handside).view(np.uint8)
     fingers = []
     protrusions = []
-    ys, xs = np.nonzero(res)
+    if wff and cv2.countNonZero(res) == len(wff[0][3]):
+        # (the forearm cut removed no residual pixel: res == resb, whose labelling the wrist look made)
+        k, lab4, st4, ys, xs = wff[0]
+    else:
+        ys, xs = np.nonzero(res)
+        k = lab4 = st4 = None
     if len(ys):
-        k, lab4, st4, _ = _cc_stats(res)
+        if lab4 is None:
+            k, lab4, st4, _ = _cc_stats(res)
         labs = lab4[ys, xs]
         dd = dfb[ys, xs]
         rx, ry = xs - c[0], ys - c[1]
@@ -782,7 +801,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             if f_["n"] >= 3:
                 # three or more touching fingers: each takes less than a free finger's width (as in a block)
                 f_["n"] = min(max(f_["n"], round(f_["width"] / (GROUP_WIDTH * r)), 1), 4)
-            if f_["width"] > 1.3 * fw:
+            if f_["width"] > 1.3 * fw and f_["n"] < 4:   # (4 is the most the runs can make it)
                 # a wide component: spread fingers joined near their roots split into separate runs further out;
                 # count the runs crossing bands at several heights (touching fingers stay one run: width rules)
                 sel = f_["sel"]
