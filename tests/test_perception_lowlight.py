@@ -114,41 +114,6 @@ def test_dark_picture_without_skin_yields_no_hand():
     assert det._exposure_gamma < 1.0   # (the picture did go through the under-exposed path)
 
 
-def test_under_exposed_palm_cut_by_the_border_is_not_reported():
-    """Under-exposed picture: a skin-coloured palm cut by the border is too unsure to report; well exposed, the same
-    blob is a hand."""
-    from blender_handar.perception.detector import DARK_EDGE
-
-    def scene(level):
-        img = np.full((480, 640, 3), level, np.uint8)
-        skin = np.array((120, 150, 215), np.float32) * (level / 200.0)
-        m = np.zeros((480, 640), np.uint8)
-        cx, cy, R = 600, 260, 45       # palm centre 39 px from the right border: < DARK_EDGE x R
-        cv2.circle(m, (cx, cy), R, 255, -1)
-        cv2.rectangle(m, (cx - 33, cy), (cx + 33, 479), 255, -1)
-        for i in range(4):
-            a = math.radians(-90 + (i - 1.5) * 22)
-            cv2.line(m, (int(cx + 0.8 * R * math.cos(a)), int(cy + 0.8 * R * math.sin(a))),
-                     (int(cx + 2.9 * R * math.cos(a)), int(cy + 2.9 * R * math.sin(a))), 255, 19)
-        img[m > 0] = skin.astype(np.uint8)
-        # shading across the hand (skin is shaded, not flat paint) and sensor noise
-        shade = np.linspace(0.7, 1.3, 480, dtype=np.float32)[:, None, None] * np.ones((1, 640, 1), np.float32)
-        noise = np.random.default_rng(2).normal(0, 0.02 * level, img.shape).astype(np.float32)
-        return np.clip(img * shade + noise, 0, 255).astype(np.uint8)
-
-    assert 640 - 1 - 600 < DARK_EDGE * 45
-    bright = scene(200)
-    det = HandDetector(use_faces=False)
-    hands = det.detect(bright)
-    assert det._exposure_gamma == 1.0 and hands and hands[0].palm_center[0] > 500
-    det = HandDetector(use_faces=False)
-    dark = scene(60)
-    hands = det.detect(dark)
-    assert det._exposure_gamma < 1.0
-    assert not any(h.palm_center[0] > 500 for h in hands)
-    assert any("cut by the border" in why for _, why in det.rejected_candidates())
-
-
 def _backlit(img: np.ndarray, seed: int = 0) -> np.ndarray:
     """Luminance Y -> 255 (Y/255)^2 with the colour ratios kept: the hand (mid tones) dark, windows, lamps and white
     walls stay bright, so the picture's mean stays middling (bench_perception's "backlit (Y^2)")."""

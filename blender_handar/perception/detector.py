@@ -30,13 +30,10 @@ FALLBACK_RATIO = 0.6  # no hand found: look again with the seed threshold x this
 FINGER_BRIDGE = 1.0   # x a blob's inscribed radius: a finger-thin part joining two hand-sized pieces is cut
 RELEARN = 2       # passes of per-image colour re-learning from an unsure first look's hands (0: off)
 DARK_MAX_HANDS = 1  # an under-exposed picture (skin.EXPOSURE_BELOW) reports at most this many hands: its mask is
-# noisier, and the second blobs it offers were shirts, forearms and faces (measured with 2: one more false hand on
-# the real photos, one more on the 44 backlit darkened ones)
+# noisier, and the second blobs it offers were shirts, forearms and faces (measured with 2: false hands 0 -> 1 on the
+# real photos, 1 -> 2 / 1 -> 2 / 0 -> 1 on the 44 gain / backlit / spotlit darkened ones)
 DIM_RETRY_BELOW = 120.0  # no hand found in a picture with mean luminance below this: one more look with the exposure
 # normalised (a backlit hand: a window or lamp in view keeps the mean up; synthetic renders: mean 89-216)
-DARK_EDGE = 1.5     # under-exposed picture: a palm whose centre is within this x palm radius of the image border is
-# not reported (a forearm's lit edge at the border read as a three-finger hand in 25_pic00006; measured without:
-# one more false hand on the real photos, one more on the 44 darkened ones)
 RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
 RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look's pixels and grow by <= [1] x
 RELEARN_MOVE = 1.0  # x palm radius: how far a re-learnt palm centre may lie from the first look's
@@ -353,11 +350,6 @@ class HandDetector:
                 return 0.0, "face"
             if fx + 0.1 * fw <= cx <= fx + 0.9 * fw and fy + fh <= cy <= fy + 1.9 * fh and hand.extended_fingers < 4:
                 return 0.0, "neck (under a face)"
-        if not trusted and DARK_EDGE > 0 and self._exposure_gamma < 1.0:
-            # under-exposed picture: a palm cut by the image border (its centre within DARK_EDGE palm radii of it)
-            # is too unsure to report - an arm's edge or a face's cheek at the border reads as a palm in the noise
-            if min(cx, cy, iw - 1 - cx, ih - 1 - cy) < DARK_EDGE * r:
-                return 0.0, "under-exposed: palm cut by the border"
         ar = hand.details.get("area_ratio", 2.0)
         dark = hand.details.get("dark_above", 0.0)
         frag = hand.details.get("frag", 0.0)
