@@ -393,7 +393,7 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None)
                                                      cv2.DIST_L2, 3))[1]) * f
     if r_in < 1.5 or npx < 30:
         return None  # too small to be a hand (a palm needs a few pixels of radius)
-    s = float(np.clip(WORK_RADIUS / r_in, 1.0 / 16, 6.0))
+    s = min(max(WORK_RADIUS / r_in, 1.0 / 16), 6.0)   # (np.clip of a scalar, without its ~10 us)
     if 0.8 <= s <= 1.25:
         s = 1.0
     if s != 1.0:
@@ -782,8 +782,8 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             # the width across the finger(s) away from the rounded tip: the length of the level curves of the
             # distance from the body at 25-45 % of the length (area / length underestimates short ones)
             dj = dd[sel_j]
-            # (count in [a, a + t_) = count >= a minus count >= a + t_)
-            bw = [float(np.count_nonzero(dj >= q * L) - np.count_nonzero(dj >= q * L + t_)) / t_ for q in (0.25, 0.45)]
+            # (as one count of [a, a + t_): the pixels >= a + t_ are a subset of those >= a)
+            bw = [float(np.count_nonzero((dj >= q * L) & (dj < q * L + t_))) / t_ for q in (0.25, 0.45)]
             width = max(width, 0.5 * (bw[0] + bw[1]))
             fingers.append({"n": 1, "tip": np.array([xs[i], ys[i]], np.float64), "dtip": float(dc[i]), "len": L,
                             "width": width, "sel": sel_j, "kind": "residual",
@@ -959,7 +959,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     tw = _wrist_position(m, along, r)
     if tw is not None:
         t_now = float((c_out - c) @ wdir)
-        shift = float(np.clip(t_now - (tw - PALM_FROM_WRIST * r), -0.8 * r, 0.8 * r))
+        shift = min(max(t_now - (tw - PALM_FROM_WRIST * r), -0.8 * r), 0.8 * r)
         c_out = c_out - shift * wdir
         wrist = c + wdir * tw
 
