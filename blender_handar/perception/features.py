@@ -191,7 +191,7 @@ def _runs(line: np.ndarray) -> list:
     """(start, end) index pairs of the True runs of a 1-D array."""
     v = np.concatenate([[0], (np.asarray(line) > 0).astype(np.int8), [0]])
     d = np.diff(v)
-    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]))
+    return list(zip((d == 1).nonzero()[0], (d == -1).nonzero()[0]))
 
 
 def _circular_runs(on: np.ndarray) -> list:
@@ -234,8 +234,8 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
         z = np.zeros((lines.shape[0], lines.shape[1] + 2), np.int8)
         z[:, 1:-1] = lines
         d = z[:, 1:] - z[:, :-1]   # (np.diff without its wrapper)
-        si, sj = np.nonzero(d == 1)
-        _, ej = np.nonzero(d == -1)
+        si, sj = (d == 1).nonzero()
+        _, ej = (d == -1).nonzero()
         if len(sj) == 0:
             return
         if len(sj) > 1:
@@ -245,7 +245,7 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
             join = (si[1:] == si[:-1]) & (sj[1:] - ej[:-1] <= ENTRY_GAP * r)
             if join.any():
                 sj = sj.copy()
-                for q in np.nonzero(join)[0]:   # forwards: chains of runs join into one
+                for q in join.nonzero()[0]:   # forwards: chains of runs join into one
                     sj[q + 1] = sj[q]
                     keep[q] = False
                 si, sj, ej = si[keep], sj[keep], ej[keep]
@@ -255,7 +255,7 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
             # a finger lying along the border (a thumb beside it) does not
             # (all wide runs at once: hand pixels of each run's span on its deeper line from prefix sums; the
             # mask is 0/1, so "fewer than half covered" is 2 * count < span, = the mean below 0.5)
-            qs = np.nonzero(ln >= 0.7 * r)[0]
+            qs = (ln >= 0.7 * r).nonzero()[0]
             if len(qs):
                 dls = np.asarray(idx)[si[qs]] + inward * int(round(ENTRY_DEPTH * r))
                 ok = (dls >= 0) & (dls < (H if horizontal else W))
@@ -498,7 +498,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     n, lab, st, cen = _cc_stats(res)
     if n < 2:
         return None
-    ys, xs = np.nonzero(res)
+    ys, xs = res.nonzero()
     length = np.zeros(n)
     np.maximum.at(length, lab[ys, xs], d_core[ys, xs] - ko)
     length[st[:, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r] = 0
@@ -520,7 +520,7 @@ def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     labelling and the pixel coordinates, (k, labels, stats, ys, xs), for the caller to reuse."""
     res = resb.view(np.uint8)
     k, lab, st, _ = _cc_stats(res)
-    ys, xs = np.nonzero(res)
+    ys, xs = res.nonzero()
     if keep is not None:
         keep.append((k, lab, st, ys, xs))
     if k < 3:
@@ -566,7 +566,7 @@ def _wrist_drop(m: np.ndarray, along: np.ndarray, r: float, t_entry: float):
         return None
     hist = np.bincount(((t - 0.6 * r) / step).astype(np.intp), minlength=45)[:45] / step
     lim = WRIST_DROP * 2.0 * r
-    narrow = np.nonzero(hist[:30] < lim)[0]
+    narrow = (hist[:30] < lim).nonzero()[0]
     if not len(narrow):
         return None
     i = int(narrow[0])
@@ -671,7 +671,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                                                                       cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2, 3))[1]
             # finger-like only: thin, elongated, its long axis pointing at the palm (a skin speck near the hand,
             # a piece of the other hand, a cuff, are not)
-            pys, pxs = np.nonzero(piece)
+            pys, pxs = piece.nonzero()
             (_, _), (rw, rh), ra = cv2.minAreaRect(np.column_stack([pxs, pys]).astype(np.float32))
             long_, short_ = max(rw, rh), max(1.0, min(rw, rh))
             axis = math.radians(ra if rw >= rh else ra + 90.0)
@@ -746,7 +746,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         # (the forearm cut removed no residual pixel: res == resb, whose labelling the wrist look made)
         k, lab4, st4, ys, xs = wff[0]
     else:
-        ys, xs = np.nonzero(res)
+        ys, xs = res.nonzero()
         k = lab4 = st4 = None
     if len(ys):
         if lab4 is None:
@@ -838,7 +838,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         bsel = bodyb & handside & (along <= -b0)
         if not bsel.any():
             break
-        by, bx = np.nonzero(bsel)
+        by, bx = bsel.nonzero()
         bp = -along[by, bx]   # towards the fingers
         reach = float(bp.max())
         far_tip = max((f_["dtip"] for f_ in fingers), default=0.0)
@@ -906,7 +906,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         for qk in range(fg["n"]):
             s_ = (a_ >= edges[qk]) & (a_ < edges[qk + 1])
             if s_.any():
-                ii = np.nonzero(s_)[0][int(np.argmax(pdc[s_]))]
+                ii = s_.nonzero()[0][int(np.argmax(pdc[s_]))]
                 tips.append(np.array([px[ii], py[ii]], np.float64)); names.append("fingers")
                 angles.append(float(a_[ii]))
             else:
