@@ -263,12 +263,12 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
                 if len(qs):
                     deep = m[dls, :] if horizontal else m[:, dls].T
                     pre = np.zeros((len(qs), deep.shape[1] + 1), np.int64)
-                    np.cumsum(deep, axis=1, out=pre[:, 1:])
+                    deep.cumsum(axis=1, out=pre[:, 1:])
                     rows = np.arange(len(qs))
                     cnt = pre[rows, ej[qs]] - pre[rows, sj[qs]]
                     ln = ln.copy()
                     ln[qs[2 * cnt < ej[qs] - sj[qs]]] = 0
-        k = int(np.argmax(ln))
+        k = int(ln.argmax())
         if best is None or ln[k] * weight > best[2]:
             mid = 0.5 * (sj[k] + ej[k] - 1)
             line = float(idx[si[k]])
@@ -292,8 +292,8 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
             return
         sa = m[row, col::rdir]
         sb = m[row::cdir, col]
-        a = int(np.argmin(sa)) if not sa.all() else len(sa)
-        b = int(np.argmin(sb)) if not sb.all() else len(sb)
+        a = int(sa.argmin()) if not sa.all() else len(sa)
+        b = int(sb.argmin()) if not sb.all() else len(sb)
         if a < 2 or b < 2:
             return
         chord = math.hypot(a, b)
@@ -337,7 +337,7 @@ def _component(m: np.ndarray):
     n, lab, stats, cents = _cc_stats(m)
     if n < 2:
         return None
-    main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    main = 1 + int(stats[1:, cv2.CC_STAT_AREA].argmax())
     mm = (lab == main).view(np.uint8) if n > 2 else m   # (a 0/1 view of the bool array: no copy)
     cs, _ = cv2.findContours(mm, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
@@ -433,7 +433,7 @@ def _rescale(hand: Hand, sx: float, sy: float) -> Hand:
     tf = lambda p: ((p[0] + 0.5) / sx - 0.5, (p[1] + 0.5) / sy - 0.5)  # noqa: E731
     x, y, w, h = hand.bbox
     x0, y0 = tf((x, y))
-    out = Hand(contour=np.round((hand.contour.astype(np.float64) + 0.5) / np.array([sx, sy]) - 0.5).astype(np.int32),
+    out = Hand(contour=((hand.contour.astype(np.float64) + 0.5) / np.array([sx, sy]) - 0.5).round().astype(np.int32),
                bbox=(int(round(x0)), int(round(y0)), max(1, int(round(w / sx))), max(1, int(round(h / sy)))),
                area=hand.area / (sx * sy), palm_center=tf(hand.palm_center), palm_radius=hand.palm_radius / sx,
                fingertips=[tf(p) for p in hand.fingertips], fingertip_names=list(hand.fingertip_names),
@@ -503,7 +503,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     np.maximum.at(length, lab[ys, xs], d_core[ys, xs] - ko)
     length[st[:, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r] = 0
     length[0] = 0
-    j = int(np.argmax(length))
+    j = int(length.argmax())
     if length[j] < FINGER_LEN * r:
         return None
     best = None
@@ -588,7 +588,7 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
         return None
     hist = np.bincount(((t - 0.4 * r) / step).astype(np.intp), minlength=24)[:24] / step   # width per slice, px
     lo, hi = 2, 20   # slices 0.6 r .. 2.4 r
-    i = lo + int(np.argmin(hist[lo:hi]))
+    i = lo + int(hist[lo:hi].argmin())
     if i in (lo, hi - 1) or hist[i] > PALM_WRIST_NARROW * 2.0 * r or hist[min(23, i + 3)] < 0.5 * r:
         return None
     return 0.4 * r + (i + 0.5) * step
@@ -663,7 +663,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             x_, y_, w_, h_, _a = stats[j]
             piece = lab[y_:y_ + h_, x_:x_ + w_] == j
             dp = np.where(piece, dmain[y_:y_ + h_, x_:x_ + w_], np.inf)
-            q = int(np.argmin(dp))
+            q = int(dp.argmin())
             d0 = float(dp.flat[q])
             if d0 > gp:
                 continue
@@ -758,7 +758,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         # pixels grouped by component (and by distance from c within it): each component is one slice; its last
         # pixel is the tip (farthest from c), its length the largest distance from the body
         order_ = np.lexsort((dc, labs))
-        starts = np.searchsorted(labs[order_], np.arange(1, k + 1))
+        starts = labs[order_].searchsorted(np.arange(1, k + 1))
         length = np.zeros(k)
         length[1:] = np.maximum.reduceat(dd[order_], starts[:-1]) if k > 1 else []
         t_ = max(0.15 * r, 1.5)
@@ -863,7 +863,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             # (a part beyond the palm wider than it is long is the knuckles of a fist seen from the front)
             rbx, rby = bx - c[0], by - c[1]
             dcb = np.hypot(rbx, rby)
-            i = int(np.argmax(dcb))
+            i = int(dcb.argmax())
             block = {"n": nb, "tip": np.array([bx[i], by[i]], np.float64), "dtip": float(dcb[i]),
                      "len": reach - b0, "width": width, "count_width": wn, "kind": "block",
                      "angle": _ang(fdir, np.array([rbx[i], rby[i]])), "pts": (bx, by, rbx, rby, dcb)}
@@ -876,7 +876,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                 far_ = bp >= reach - BLOCK_RELOCATE * r
                 if far_.any():
                     vals = dt[by[far_], bx[far_]]
-                    q = int(np.argmax(vals))
+                    q = int(vals.argmax())
                     if vals[q] >= BLOCK_PALM_MIN * r:
                         # (kept only when fingers stand out from there: a hand cut by the border whose visible
                         # fingers form the "block" would read as a fist)
@@ -906,7 +906,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         for qk in range(fg["n"]):
             s_ = (a_ >= edges[qk]) & (a_ < edges[qk + 1])
             if s_.any():
-                ii = s_.nonzero()[0][int(np.argmax(pdc[s_]))]
+                ii = s_.nonzero()[0][int(pdc[s_].argmax())]
                 tips.append(np.array([px[ii], py[ii]], np.float64)); names.append("fingers")
                 angles.append(float(a_[ii]))
             else:
@@ -973,7 +973,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         kk, lab3, st3, _ = _cc_stats(hand_m)
         cl = lab3[int(c[1]), int(c[0])]
         if cl == 0:
-            cl = 1 + int(np.argmax(st3[1:, cv2.CC_STAT_AREA]))
+            cl = 1 + int(st3[1:, cv2.CC_STAT_AREA].argmax())
         keep_m = (lab3 == cl).view(np.uint8)
         if pieces is not None:
             keep_m |= hand_m & pieces
@@ -999,7 +999,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
 
     off = np.array([ox, oy], np.float64)
     x, y, w, h = cv2.boundingRect(cnt)
-    hand = Hand(contour=np.round(cnt[:, 0, :] + off).astype(np.int32),
+    hand = Hand(contour=(cnt[:, 0, :] + off).round().astype(np.int32),
                 bbox=(int(round(x + ox)), int(round(y + oy)), w, h),
                 area=float(cv2.countNonZero(hand_m)), palm_center=tuple(c_out + off), palm_radius=r,
                 fingertips=[tuple(t + off) for t in tips], fingertip_names=names, thumb_index=thumb,
