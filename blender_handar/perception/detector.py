@@ -34,6 +34,7 @@ DARK_MAX_HANDS = 1  # an under-exposed picture (skin.EXPOSURE_BELOW) reports at 
 # real photos, 1 -> 2 / 1 -> 2 / 0 -> 1 on the 44 gain / backlit / spotlit darkened ones)
 DIM_RETRY_BELOW = 120.0  # no hand found in a picture with mean luminance below this: one more look with the exposure
 # normalised (a backlit hand: a window or lamp in view keeps the mean up; synthetic renders: mean 89-216)
+GIVE_UP_RATIO = 17.0  # area / (pi r^2) above which _score's 5 / ratio factor alone puts a blob under the 0.3 cut
 RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
 RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look's pixels and grow by <= [1] x
 RELEARN_MOVE = 1.0  # x palm radius: how far a re-learnt palm centre may lie from the first look's
@@ -399,17 +400,22 @@ class HandDetector:
             crop = (lab[y0:y1, x0:x1] == j).view(np.uint8)   # (0/1, no copy)
             # analyse_mask resamples the crop to its own working scale; blob_size only bounds huge blobs
             f = max(1, int(math.ceil(max(x1 - x0, y1 - y0) / float(self.blob_size))))
+            # a blob _score rejects whatever else it shows - a palm under its minimum radius, or an area ratio
+            # above GIVE_UP_RATIO (score <= 5 / ratio < 0.3) - stops as soon as its palm circle is known: thin
+            # strands of noise, enlarged for the analysis, cost several ms each (the hands reported are the same)
+            give_up = (lambda r_, ar_, f_=f: r_ * f_ < max(2.0, 0.012 * W) or ar_ > GIVE_UP_RATIO)
             if f > 1:  # big blobs are analysed at ~blob_size pixels: enough for fingers, bounded cost
                 cw, ch = max(3, (x1 - x0) // f), max(3, (y1 - y0) // f)
                 cs = cv2.resize(crop * 255, (cw, ch), interpolation=cv2.INTER_AREA)
                 crop_s = (cs >= 128).astype(np.uint8)
-                hand = analyse_mask(crop_s, offset=(x0 // f, y0 // f), image_size=(W // f, H // f))
+                hand = analyse_mask(crop_s, offset=(x0 // f, y0 // f), image_size=(W // f, H // f),
+                                    give_up=give_up)
                 if hand is not None:
                     details = hand.details
                     hand = hand.scaled(float(f))
                     hand.details = details
             else:
-                hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H))
+                hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H), give_up=give_up)
             if hand is None:
                 continue
             hand.details["blob"] = int(j)
