@@ -10,18 +10,8 @@ import math
 
 import numpy as np
 
+from .perception.features import cc_stats  # (uint16-label connected components, exact)
 from .stereo import StereoRig
-
-
-def cc_stats(m, connectivity: int = 8):
-    """``cv2.connectedComponentsWithStats(m, connectivity=...)`` with uint16 labels when they fit (every mask here:
-    < 65536 pixels): the same labels, stats and centroids (1320 masks compared), ~30 % faster for 8-connectivity
-    (OpenCV's int32-label path with statistics is the slow one)."""
-    import cv2
-
-    if m.size < 65536:
-        return cv2.connectedComponentsWithStats(m, connectivity=connectivity, ltype=cv2.CV_16U)
-    return cv2.connectedComponentsWithStats(m, connectivity=connectivity)
 
 
 class OutlineHand:

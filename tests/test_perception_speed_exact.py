@@ -59,21 +59,6 @@ def _silhouettes(root, n=40):
     return [d[i] for i in range(0, len(d), max(1, len(d) // n))][:n]
 
 
-def test_cc_stats_same_as_int32_labels():
-    from blender_handar.perception.features import _cc_stats
-    rng = np.random.default_rng(3)
-    for shape in [(40, 50), (120, 130), (300, 260)]:   # the last one has >= 65536 pixels: int32 labels
-        for p in (0.3, 0.55):
-            m = (rng.random(shape) < p).astype(np.uint8)
-            m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
-            a = cv2.connectedComponentsWithStats(m, connectivity=8)
-            b = _cc_stats(m)
-            assert a[0] == b[0] and a[0] > 3
-            for x, y in zip(a[1:], b[1:]):
-                assert np.array_equal(x, y)
-            assert b[1].dtype == (np.uint16 if m.size < 65536 else np.int32)
-
-
 def test_give_up_bounds_and_no_change(root):
     from blender_handar.perception.features import analyse_mask
     masks = _silhouettes(root)

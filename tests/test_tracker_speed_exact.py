@@ -5,7 +5,6 @@ import math
 import cv2
 import numpy as np
 
-from blender_handar.calibration import StereoCalibration
 from blender_handar.commands.bench import ideal_rig, planar_hand_pair, pose_matrix
 from blender_handar.depthseg import DepthSegmenter
 from blender_handar.handmask import frame_shift
@@ -143,3 +142,7 @@ def test_cc_stats_uint16_labels_equal_int32():
             assert a[0] == b[0]
             for x, y in zip(a[1:], b[1:]):
                 assert np.array_equal(x, y)
+            assert b[1].dtype == np.uint16
+    big = (rng.random((300, 260)) < 0.5).astype(np.uint8)   # >= 65536 pixels: OpenCV's own int32 labels
+    a, b = cv2.connectedComponentsWithStats(big, connectivity=8), cc_stats(big)
+    assert a[0] == b[0] and b[1].dtype == np.int32 and all(np.array_equal(x, y) for x, y in zip(a[1:], b[1:]))

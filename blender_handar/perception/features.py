@@ -206,13 +206,13 @@ def _circular_runs(on: np.ndarray) -> list:
     return [((a + k) % n, b - a) for a, b in _runs(rot)]
 
 
-def _cc_stats(m: np.ndarray):
-    """cv2.connectedComponentsWithStats, 8-connected, with uint16 labels when they fit (fewer pixels than 65536,
-    so fewer labels): OpenCV's int32-label path with statistics is the slow one; labels, stats and centroids are
-    the same."""
+def cc_stats(m: np.ndarray, connectivity: int = 8):
+    """``cv2.connectedComponentsWithStats(m, connectivity=...)`` with uint16 labels when they fit (fewer pixels
+    than 65536, so fewer labels): OpenCV's int32-label path with statistics is the slow one (8-connected ~30-40 %
+    faster); labels, stats and centroids are the same. Used here and by the tracker's depth split."""
     if m.size < 65536:
-        return cv2.connectedComponentsWithStats(m, connectivity=8, ltype=cv2.CV_16U)
-    return cv2.connectedComponentsWithStats(m, connectivity=8)
+        return cv2.connectedComponentsWithStats(m, connectivity=connectivity, ltype=cv2.CV_16U)
+    return cv2.connectedComponentsWithStats(m, connectivity=connectivity)
 
 
 def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
@@ -334,7 +334,7 @@ def _component(m: np.ndarray):
         filled = np.zeros_like(m)
         cv2.drawContours(filled, cs, -1, 1, -1)
         return filled, float(cv2.countNonZero(m)), (2, None, None, None, 1)
-    n, lab, stats, cents = _cc_stats(m)
+    n, lab, stats, cents = cc_stats(m)
     if n < 2:
         return None
     main = 1 + int(stats[1:, cv2.CC_STAT_AREA].argmax())
@@ -459,7 +459,7 @@ def _band_runs(xs: np.ndarray, ys: np.ndarray, dfb: np.ndarray, length: float, r
             continue
         sub[:] = 0
         sub[ys[on] - y0, xs[on] - x0] = 1
-        k, _, st, _ = _cc_stats(sub)
+        k, _, st, _ = cc_stats(sub)
         best = max(best, int(np.count_nonzero(st[1:, cv2.CC_STAT_AREA] >= max(2.0, 0.02 * r * r))))
         if best >= 4:
             break   # (the caller counts at most 4)
@@ -484,7 +484,7 @@ def _wide_parts(dt, r):
     k, labw = cv2.connectedComponents(wide, connectivity=8)
     if k <= 2:
         return k, None, None
-    k, labw, stw, _ = _cc_stats(wide)
+    k, labw, stw, _ = cc_stats(wide)
     return k, labw, stw
 
 
@@ -495,7 +495,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     core = (dt > ko).view(np.uint8)
     d_core = cv2.distanceTransform(1 - core, cv2.DIST_L2, 3)
     res = ((m > 0) & (d_core > ko + SPLIT * r)).view(np.uint8)
-    n, lab, st, cen = _cc_stats(res)
+    n, lab, st, cen = cc_stats(res)
     if n < 2:
         return None
     ys, xs = res.nonzero()
@@ -519,7 +519,7 @@ def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     hand's pixels outside the body and at least SPLIT r away from it (bool). ``keep`` (a list) receives the
     labelling and the pixel coordinates, (k, labels, stats, ys, xs), for the caller to reuse."""
     res = resb.view(np.uint8)
-    k, lab, st, _ = _cc_stats(res)
+    k, lab, st, _ = cc_stats(res)
     ys, xs = res.nonzero()
     if keep is not None:
         keep.append((k, lab, st, ys, xs))
@@ -727,7 +727,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         outb = bodyb & (d2 > (RING * r) ** 2)
         best = None
         if outb.any():
-            k, lab2, st2, cen2 = _cc_stats(outb.view(np.uint8))
+            k, lab2, st2, cen2 = cc_stats(outb.view(np.uint8))
             for j in range(1, k):
                 a = float(st2[j, cv2.CC_STAT_AREA])
                 if a > 0.6 * r * r and (best is None or a > best[0]):
@@ -750,7 +750,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         k = lab4 = st4 = None
     if len(ys):
         if lab4 is None:
-            k, lab4, st4, _ = _cc_stats(res)
+            k, lab4, st4, _ = cc_stats(res)
         labs = lab4[ys, xs]
         dd = dfb[ys, xs]
         rx, ry = xs - c[0], ys - c[1]
@@ -946,7 +946,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         ((gxs[None, :] ** 2 + gys[:, None] ** 2) <= rr ** 2)
     if block is not None:
         palm &= along[py0:py1, px0:px1] > -(BLOCK_START * r)
-    c_out, r_out = c, r
+    c_out = c
     if palm.any():
         dtp = cv2.distanceTransform(cv2.copyMakeBorder(palm.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT,
                                                        value=0), cv2.DIST_L2, 3)[1:-1, 1:-1]
@@ -970,7 +970,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         return None
     if len(cs) > 1:
         # the forearm cut left pieces: keep the one holding the palm (and pieces cut off the hand, see above)
-        kk, lab3, st3, _ = _cc_stats(hand_m)
+        kk, lab3, st3, _ = cc_stats(hand_m)
         cl = lab3[int(c[1]), int(c[0])]
         if cl == 0:
             cl = 1 + int(st3[1:, cv2.CC_STAT_AREA].argmax())
