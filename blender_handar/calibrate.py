@@ -423,7 +423,7 @@ class CalibrationResult:
             K = c.K
             lines.append(f"{name}: fx {K[0, 0]:.2f}  fy {K[1, 1]:.2f}  cx {K[0, 2]:.2f}  cy {K[1, 2]:.2f}   "
                          f"rms {_fmt(c.rms)} px")
-            lines.append(f"  dist (k1 k2 p1 p2 k3 ...): " + " ".join(f"{d:.5f}" for d in np.ravel(c.D)))
+            lines.append("  dist (k1 k2 p1 p2 k3 ...): " + " ".join(f"{d:.5f}" for d in np.ravel(c.D)))
         if self.intrinsics_from:
             lines.append(f"  (intrinsics from {', '.join(self.intrinsics_from)})")
         if self.stereo:

@@ -38,7 +38,6 @@ import os
 import re
 import threading
 import time
-from pathlib import Path
 from typing import Iterator
 
 import numpy as np

@@ -8,7 +8,6 @@ test. The full build-and-install path is in tests/test_extension.py.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path

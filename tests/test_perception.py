@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from blender_handar.perception import Hand, HandDetector, SkinModel, analyse_mask, hand_mask
+from blender_handar.perception import HandDetector, SkinModel, analyse_mask, hand_mask
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIN_BGR = (120, 150, 215)  # a typical light skin tone (B, G, R)

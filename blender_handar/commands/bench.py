@@ -170,8 +170,6 @@ def planar_hand_pair(calib, camera_from_palm, seed=0, template=None, bg=None):
 
 def procedural_sequence(n, calib=None, seed=0):
     """n (left, right, t, truth) of the flat hand moving on a smooth path at 0.35-0.6 m, tilting up to 30 deg."""
-    import numpy as np
-
     calib = calib or ideal_rig()
     template = hand_template(seed=seed)
     bg = background(*calib.image_size, seed)
