@@ -16,6 +16,7 @@ content, kept while visible; pointer = the other), and hold-then-lost when a han
 from __future__ import annotations
 
 import collections
+import copy
 import dataclasses
 import math
 import threading
@@ -188,6 +189,13 @@ def _order_fingertips(hand, tips3):
     return [tips3[i] for i in idx]
 
 
+def _rescued(hand) -> int:
+    """The track id of a left-view hand the tracker took back for its anchor (:meth:`Tracker._rescue_anchor`),
+    else 0."""
+    details = getattr(hand, "details", None)
+    return int(details.get("rescued") or 0) if details else 0
+
+
 class Tracker:
     """Stereo hand tracker. ``calib``: a :class:`~blender_handar.calibration.StereoCalibration`.
     ``rectified_input``: the frames are already rectified (by this calibration's R1/P1, or the calibration is
@@ -252,6 +260,7 @@ class Tracker:
             timings = {}
             t0 = time.perf_counter()
             hl = hr = None
+            self._mask_left = None
             if self.segmenter is not None:
                 ms = self.segmenter.masks(left, right, refresh=self.independent or not self._had_hands)
                 timings["segment"] = (time.perf_counter() - t0) * 1000.0
@@ -259,6 +268,8 @@ class Tracker:
                     t_f = time.perf_counter()
                     k = self.segmenter.work_scale
                     hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(ms[0]) or []]
+                    self._mask_left = None if self.independent else (ms[0], k, None)
+                    hl += self._rescue_anchor(self.detectors[0], hl, k)
                     if self.settings.right_features == "outline":
                         hr = [h.scaled(k) for h in outline_hands(ms[1])] if hl else []
                     else:
@@ -268,6 +279,7 @@ class Tracker:
                         hl = hr = None
             if hl is None:  # colour-only perception (also when nothing near was found)
                 hl = self._detect(0, left, timings)
+                hl += self._rescue_anchor(self.detectors[0], hl, 1.0)
                 hr = self._detect(1, right, timings)
             t1 = time.perf_counter()
             stereo = []
@@ -275,6 +287,7 @@ class Tracker:
             expected = [None if p is None or p.position is None else
                         self.rig.depth_to_disparity(float((self.rig.R1 @ p.position)[2])) for p in prevs]
             pairs = associate(self.rig, hl, hr, self.settings.stereo, expected=expected)
+            self._mask_left = None
             t_rect = 0.0
             for i, j, pl, pr, d0 in pairs:
                 prev = prevs[i]  # the track this hand most likely continues: its size and position
@@ -321,6 +334,9 @@ class Tracker:
         radii, seen within the hold time), or None (a new hand, or independent mode)."""
         if self.independent or not self.tracks:
             return None
+        rescued = self._rescued_track(hand)
+        if rescued is not None:
+            return rescued
         p = np.asarray(hand.palm_center, np.float64)
         best, best_d = None, 2.5 * float(hand.palm_radius)
         for tr in self.tracks:
@@ -330,6 +346,67 @@ class Tracker:
             if d < best_d:
                 best, best_d = tr, d
         return best
+
+    def _rescued_track(self, hand):
+        """The track a hand taken back by :meth:`_rescue_anchor` continues (None for any other hand)."""
+        tid = _rescued(hand)
+        return next((tr for tr in self.tracks if tr.id == tid), None) if tid else None
+
+    def _blob_label(self, uv) -> int:
+        """The label of the left depth mask's connected component at a left-image pixel (0: background, or no
+        depth mask this frame)."""
+        import cv2
+
+        mk = getattr(self, "_mask_left", None)
+        if mk is None:
+            return 0
+        mask, k, lab = mk
+        if lab is None:
+            lab = cv2.connectedComponents((np.asarray(mask) > 0).view(np.uint8), connectivity=8)[1]
+            self._mask_left = (mask, k, lab)
+        h, w = lab.shape
+        u = min(max(int(round(float(uv[0]) / k)), 0), w - 1)
+        v = min(max(int(round(float(uv[1]) / k)), 0), h - 1)
+        return int(lab[v, u])
+
+    def _rescue_anchor(self, det, hl, k: float) -> list:
+        """The anchor's own blob when the left detector dropped it as "smaller than the first hand" (the pointer's
+        fist covers part of the anchor's palm: its palm circle shrinks, or jumps towards the fingers, next to the
+        pointer's): while no reported hand continues the anchor, a candidate is taken back (one at most) when its
+        palm centre is within 2.5 palm radii of the anchor's last one, or lies in the same blob of the left depth
+        mask as that centre while no reported hand does (touching hands merged into one blob: not taken back). Its
+        pose is used only when it agrees with the anchor's last one (``forced``), else the last pose is held as
+        before. ``k``: the scale from the detector's reported hands to the left image."""
+        if self.independent or not self.tracks:
+            return []
+        st = self.settings
+        anchor = next((tr for tr in self.tracks if tr.role == "anchor" and tr.last is not None
+                       and tr.last_seen is not None and self._now - tr.last_seen <= st.hold_s), None)
+        if anchor is None or any(self._predict(h) is anchor for h in hl):
+            return []
+        s = float(getattr(det, "_last_scale", 1.0) or 1.0)
+        best, best_d = None, None
+        blob = None
+        for cand in getattr(det, "last_candidates", None) or []:
+            hand, _score, why = cand
+            if why != "smaller than the first hand":
+                continue  # rejected on its own (noise, a face, a low score): not a hand
+            f = k / s
+            h = copy.copy(hand) if abs(f - 1.0) < 1e-12 else hand.scaled(f)  # (a copy: the mark below)
+            if self._predict(h) is not anchor:
+                if blob is None:
+                    blob = self._blob_label(anchor.px)
+                    if blob and any(self._blob_label(o.palm_center) == blob for o in hl):
+                        blob = 0
+                if not blob or self._blob_label(h.palm_center) != blob:
+                    continue
+            d = float(vnorm(np.asarray(h.palm_center, np.float64) - np.asarray(anchor.px, np.float64)))
+            if best is None or d < best_d:
+                best, best_d = h, d
+        if best is None:
+            return []
+        best.details = dict(getattr(best, "details", None) or {}, rescued=anchor.id)
+        return [best]
 
     def _span_limit(self, tr, hand):
         """The still anchor's shortest recent far end -> wrist span (m), else None (and its spans forgotten when
@@ -387,13 +464,16 @@ class Tracker:
         if normal is None:
             normal = -center / max(vnorm(center), 1e-9)  # unknown: towards the camera
         fingertips = [p for p in _order_fingertips(hand, tips) if p is not None]
-        learn = sh.radius_m if getattr(hand, "posture", None) == "open" and sh.plane_normal is not None else None
+        rescued = bool(_rescued(hand))
+        learn = sh.radius_m if getattr(hand, "posture", None) == "open" and sh.plane_normal is not None \
+            and not rescued else None
         zf = float(sh.palm_center[2]) / float(rig.f)
         return Measurement(hand=hand, center=center, normal=normal, pose=pose, fingertips=fingertips,
                            palm_center_px=tuple(float(v) for v in hand.palm_center),
                            image_x=float(hand.palm_center[0]), radius_m=learn,
                            area_m2=float(getattr(hand, "area", 0.0)) * zf * zf,
-                           forced=getattr(hand, "posture", None) != "open" and int(hand.extended_fingers) < 3)
+                           forced=rescued or (getattr(hand, "posture", None) != "open"
+                                              and int(hand.extended_fingers) < 3))
 
     def _towards_middle(self, sh, n_rect):
         """Direction (rectified frame) from the palm centre towards the middle finger's base: the detector's
@@ -505,7 +585,8 @@ class Tracker:
                 m = self._stabilise_axis(tr, m, t)
                 if m.forced and m.pose is not None and not self._consistent(tr, m, t):
                     m = dataclasses.replace(m, pose=None)
-            if (m is not None and tr.role == "anchor" and m.hand.posture != "open" and tr.last is not None
+            if (m is not None and tr.role == "anchor" and (m.hand.posture != "open" or _rescued(m.hand))
+                    and tr.last is not None
                     and tr.last.camera_from_palm is not None and t - tr.last_open <= st.hold_s
                     and not self._consistent(tr, m, t)):
                 # the anchor seen but not open (partly hidden, or closing): its palm pose from this view is not

@@ -431,3 +431,47 @@ def test_center_across_counts_wider_slices_when_told():
     wide = _center_across(rig, cnt, center, normal, axis, r3, 2.5)
     assert np.allclose(narrow, center)                        # every slice 2.45 r: none counts
     assert abs(abs(wide[0]) - 0.1 * r3) < 0.1 * 0.1 * r3 and abs(wide[1]) < 1e-9
+
+
+class WithCandidates(Scripted):
+    """A scripted left detector that also lists, per call, the candidates it dropped (``last_candidates``)."""
+
+    def __init__(self, script, candidates):
+        super().__init__(script)
+        self.candidates = list(candidates)
+
+    def detect(self, image):
+        k = self.calls
+        self.last_candidates = list(self.candidates[k]) if k < len(self.candidates) else []
+        return super().detect(image)
+
+
+def test_anchor_dropped_as_smaller_than_the_pointer_is_taken_back_when_its_pose_agrees():
+    # the pointer's fist covers part of the anchor's palm: the detector drops the anchor as "smaller than the first
+    # hand"; the tracker takes it back (its track vouches for it) and reports its pose as tracking when it agrees
+    # with the last one; a wrong candidate (palm 40 px off) is held, and a candidate the detector rejected on its
+    # own (low score) is not taken back
+    import copy
+
+    cal = ideal_rig()
+    a_l, a_r, _ = hands_at(cal, [-0.06, 0.0, 0.45])
+    p_l, p_r, _ = hands_at(cal, [0.08, 0.02, 0.42], posture="point")
+    off = copy.copy(a_l)
+    off.palm_center = (a_l.palm_center[0] + 40.0, a_l.palm_center[1])
+    off.contour = a_l.contour + np.array([40, 0], np.int32)
+    small = "smaller than the first hand"
+    script_l = [[a_l, p_l]] * 4 + [[p_l]] * 4
+    cands = [[]] * 4 + [[(a_l, 0.7, small)]] * 2 + [[(off, 0.7, small)]] + [[(a_l, 0.12, "low score 0.12")]]
+    script_r = [[a_r, p_r]] * 8
+    tr = Tracker(cal, TrackerSettings(smoothing=False),
+                 detector=(WithCandidates(script_l, cands), Scripted(script_r)))
+    res = [tr.process(FLAT, FLAT, i / FPS) for i in range(8)]
+    ref = np.array(res[3].anchor.camera_from_palm)
+    for k in (4, 5):
+        a = res[k].anchor
+        assert a.state == "tracking" and a.id == res[0].anchor.id and a.camera_from_palm is not None
+        T = np.array(a.camera_from_palm)
+        assert np.linalg.norm(T[:3, 3] - ref[:3, 3]) < 1e-3 and rotation_angle_deg(T, ref) < 0.5
+        assert res[k].pointer is not None and res[k].pointer.id != a.id
+    assert res[6].anchor.state == "held"   # the 40 px palm: not consistent with the last pose
+    assert res[7].anchor.state == "held"   # rejected on its own: not taken back
