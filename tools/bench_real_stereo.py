@@ -66,6 +66,28 @@ def shift(img, d: float):
                           borderMode=cv2.BORDER_REPLICATE)
 
 
+def perturb_right(right, gain: float = 1.0, wb=None, blur: float = 0.0, dy: float = 0.0, noise: float = 0.0,
+                  seed: int = 0):
+    """A second camera that is not the first one: exposure gain (all channels x ``gain``), white balance (red and
+    blue channel gains ``wb`` = (R, B), BGR images), defocus / softer lens (Gaussian, sigma ``blur`` px), residual
+    vertical misalignment after rectification (``dy`` px, sub-pixel by linear interpolation) and sensor noise
+    (Gaussian, sigma ``noise`` grey levels). Applied in that order (optics, then sensor); the left view is untouched."""
+    out = right.astype(np.float32)
+    if dy:
+        M = np.float32([[1, 0, 0], [0, 1, dy]])
+        out = cv2.warpAffine(out, M, (out.shape[1], out.shape[0]), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE)
+    if blur > 0:
+        out = cv2.GaussianBlur(out, (0, 0), blur)
+    g = np.array([gain, gain, gain], np.float32)
+    if wb is not None:
+        g *= np.array([wb[1], 1.0, wb[0]], np.float32)  # BGR: blue, green, red
+    out = out * g
+    if noise > 0:
+        out = out + np.random.default_rng(seed).normal(0, noise, out.shape).astype(np.float32)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8) if (dy or blur or noise or (g != 1).any()) else right
+
+
 def make_pair(img, mask, z_hand: float, z_wall: float):
     d_hand, d_wall = F * B / z_hand, F * B / z_wall
     grow = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
@@ -136,7 +158,33 @@ def main(argv=None) -> int:
                     "handmask.py (best of 5 per photo; the median over the photos)")
     ap.add_argument("--arm-near", action="store_true", help="the forearm (skin attached to the hand) in the near "
                     "layer too, as in real life (default: only grabCut's hand inside the labelled box is near)")
+    ap.add_argument("--right-gain", type=float, default=1.0, metavar="G",
+                    help="right camera's exposure gain: all its channels x G (e.g. 0.8)")
+    ap.add_argument("--right-wb", metavar="R,B", help="right camera's white balance: red and blue channel gains "
+                    "(e.g. 1.15,0.9)")
+    ap.add_argument("--right-blur", type=float, default=0.0, metavar="S", help="right view Gaussian blur, sigma px")
+    ap.add_argument("--right-dy", type=float, default=0.0, metavar="PX",
+                    help="right view shifted down by PX pixels (residual rectification error; may be fractional)")
+    ap.add_argument("--right-noise", type=float, default=0.0, metavar="SIGMA",
+                    help="right view sensor noise, Gaussian sigma in grey levels")
+    ap.add_argument("--right-real", action="store_true", help="a realistic second webcam: gain 0.8, wb 1.1,0.92, "
+                    "blur 0.8, dy 1.0 (the individual options override these)")
     a = ap.parse_args(argv)
+    wb = None
+    if a.right_real:
+        a.right_gain = a.right_gain if a.right_gain != 1.0 else 0.8
+        a.right_blur = a.right_blur or 0.8
+        a.right_dy = a.right_dy or 1.0
+        a.right_wb = a.right_wb or "1.1,0.92"
+    if a.right_wb:
+        try:
+            wb = tuple(float(x) for x in a.right_wb.split(","))
+            assert len(wb) == 2 and min(wb) > 0
+        except (ValueError, AssertionError):
+            ap.error(f"--right-wb wants two positive numbers R,B (e.g. 1.15,0.9), got {a.right_wb!r}")
+    if a.right_gain <= 0 or a.right_blur < 0 or a.right_noise < 0:
+        ap.error("--right-gain must be > 0, --right-blur and --right-noise >= 0")
+    pert = dict(gain=a.right_gain, wb=wb, blur=a.right_blur, dy=a.right_dy, noise=a.right_noise)
     cv2.setNumThreads(1)
     K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
     calib = StereoCalibration.rectified_identity(K, B, (W, H))
@@ -156,6 +204,7 @@ def main(argv=None) -> int:
         if a.arm_near:
             mask = with_arm(img, mask)
         left, right = make_pair(img, mask, a.depth, a.wall)
+        right = perturb_right(right, **pert, seed=len(rows))
         tracker = Tracker(calib, flat_settings(), rectified_input=True, independent=True)
         seg = tracker.segmenter
         if seg is not None:
@@ -233,7 +282,9 @@ def main(argv=None) -> int:
     print("# Real photos as pseudo-stereo pairs (tools/bench_real_stereo.py)\n")
     print(f"hand layer at {a.depth:.2f} m (disparity {F * B / a.depth:.1f} px), room at {a.wall:.2f} m "
           f"({F * B / a.wall:.1f} px); f {F:.0f} px, baseline {1000 * B:.0f} mm, {W}x{H}, tracker in independent mode; "
-          f"pad_left {'off' if a.no_pad_left else 'on'}, handmask {'off' if a.no_handmask else 'on'}\n")
+          f"pad_left {'off' if a.no_pad_left else 'on'}, handmask {'off' if a.no_handmask else 'on'}; right view: "
+          f"gain {a.right_gain:g}, wb R,B {f'{wb[0]:g},{wb[1]:g}' if wb else 'none'}, blur sigma {a.right_blur:g} px, "
+          f"dy {a.right_dy:+g} px, noise sigma {a.right_noise:g}\n")
     print(table(["photo", "fingers", "tracker count", "tracker posture", "depth err mm", "normal err deg",
                  "single-image count", "other hands", "mask IoU"], rows))
     n = tot["n"]
