@@ -142,6 +142,11 @@ class DepthSegmenter:
         self._cache = None
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
+        # colour: the right view's channels scaled onto the left view's before the colour model is back-projected
+        # on it (see _right_gain); gains within match_tol of 1 are left alone (a matched pair; the renders measure 0-2.4 %: unchanged)
+        self.match_colour = True
+        self.match_tol = 0.05
+        self.right_gain = None
         self.last_tips = 0        # low-res pixels the last full pass added by _extend_thin
         self.roi = True           # colour and gate on the gate's bounding box only (False: the whole frame, same masks)
         # real-skin hand masks inside the gate (handmask.HandMasker: the near/far ratio's mask, grown by the learnt
@@ -257,23 +262,21 @@ class DepthSegmenter:
         self._age = 0
         self.last_cached = False
         hl_, hr_ = self._half(left), self._half(right)
-        ll, rl = self._low("left", left, hl_), self._low("right", right, hr_)
-        gl, gr = cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY)
-        d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
+        ll, rl0 = self._low("left", left, hl_), self._low("right", right, hr_)
+        # the right camera's colours onto the left one's (two webcams differ in exposure gain and white balance):
+        # the last pass's gains first (a rig's cameras do not change from pair to pair), SGBM once more only
+        # when the residual is beyond match_tol (the first pair, or the exposure changed)
+        gain = self.right_gain
+        for attempt in range(2):
+            rl = rl0 if gain is None else cv2.convertScaleAbs(rl0.astype(np.float32) * gain)
+            d, band = self._disparity(ll, rl)
+            g = self._right_gain(ll, rl, d)
+            if g is not None:
+                gain = g if gain is None else (gain * g).astype(np.float32)
+            if g is None or attempt == 1:
+                break
+        self.right_gain = None if gain is None or np.abs(gain - 1.0).max() <= self.match_tol else gain
         B = self.num_disp
-        band = B if self.pad_left and self.pad and gl.shape[1] > B else 0  # columns filled by the band's own SGBM
-        if band:
-            # the band x < B from its own SGBM on the left strip, padded on the left by a mirror of the image
-            # (replicated columns are horizontal streaks that match anything); the rest stays the unpadded SGBM's:
-            # SGBM's left-to-right paths would otherwise run in from the band, and pull thin fingers next to it
-            # onto the background (demo: fingertips cut)
-            P = self.pad
-            W2 = min(gl.shape[1], B + 16)
-            ds = self.sgbm.compute(cv2.copyMakeBorder(gl[:, :W2], 0, 0, P, 0, cv2.BORDER_REFLECT_101),
-                                   cv2.copyMakeBorder(gr[:, :W2], 0, 0, P, 0, cv2.BORDER_REFLECT_101))[:, P:P + B]
-            ds = ds.astype(np.float32) / 16.0
-            ds[ds > np.arange(B, dtype=np.float32)[None, :]] = -1.0  # matched into the padding: no match
-            d[:, :B] = ds
         d -= self.rig.disparity_offset() / self.k
         near = ((d >= self.d_min) & (d <= self.d_max)).astype(np.uint8)
         if cv2.countNonZero(near) < 0.002 * near.size:  # near, learn, core: 0/1 (counts = sums)
@@ -454,6 +457,54 @@ class DepthSegmenter:
         np.copyto(d[y0:y1, x0:x1], dc.astype(np.float32) * 0.25, where=ext > 0)
         return near, d
 
+    def _disparity(self, ll, rl):
+        """SGBM's disparity map of the low-res pair (low-res pixels, no rig offset) and the width of the left band
+        filled by its own SGBM (0: none)."""
+        import cv2
+
+        gl, gr = cv2.cvtColor(ll, cv2.COLOR_BGR2GRAY), cv2.cvtColor(rl, cv2.COLOR_BGR2GRAY)
+        d = self.sgbm.compute(gl, gr).astype(np.float32) / 16.0
+        B = self.num_disp
+        band = B if self.pad_left and self.pad and gl.shape[1] > B else 0  # columns filled by the band's own SGBM
+        if band:
+            # the band x < B from its own SGBM on the left strip, padded on the left by a mirror of the image
+            # (replicated columns are horizontal streaks that match anything); the rest stays the unpadded SGBM's:
+            # SGBM's left-to-right paths would otherwise run in from the band, and pull thin fingers next to it
+            # onto the background (demo: fingertips cut)
+            P = self.pad
+            W2 = min(gl.shape[1], B + 16)
+            ds = self.sgbm.compute(cv2.copyMakeBorder(gl[:, :W2], 0, 0, P, 0, cv2.BORDER_REFLECT_101),
+                                   cv2.copyMakeBorder(gr[:, :W2], 0, 0, P, 0, cv2.BORDER_REFLECT_101))[:, P:P + B]
+            ds = ds.astype(np.float32) / 16.0
+            ds[ds > np.arange(B, dtype=np.float32)[None, :]] = -1.0  # matched into the padding: no match
+            d[:, :B] = ds
+        return d, band
+
+    def _right_gain(self, ll, rl, d):
+        """Per-channel (B, G, R) gains that bring the right camera's colours onto the left one's, or None when
+        the two agree within ``match_tol``: the ratio of the channel sums over the pixels SGBM matched (left
+        (x, y) against right (x - d, y); under- and over-exposed ones left out). Two real webcams differ in
+        exposure gain and white balance; the colour model is learnt on the left view only, so without this the
+        right view's hand falls out of it (bench_real_stereo --right-wb 1.15,0.9: hands found 24 -> 17/24).
+        The gains scale the right view for SGBM (its costs and thresholds are absolute grey levels) and for the
+        colour back-projection; ZNCC (the palm plane) is gain-invariant already and reads the unscaled images."""
+        if not self.match_colour:
+            return None
+        ys, xs = np.nonzero(d[::4, ::4] >= 1.0)  # every 4th row and column: ~1000 pixels, plenty for 3 gains
+        ys, xs = 4 * ys, 4 * xs
+        if ys.size < 0.003 * d.size:
+            return None
+        xr = np.round(xs - d[ys, xs]).astype(np.intp)
+        ok = xr >= 0
+        a = ll[ys[ok], xs[ok]].astype(np.float32)
+        b = rl[ys[ok], xr[ok]].astype(np.float32)
+        good = (a.max(axis=1) < 250) & (b.max(axis=1) < 250) & (a.min(axis=1) > 8) & (b.min(axis=1) > 8)
+        if good.sum() < 0.002 * d.size:
+            return None
+        # the median of the per-pixel ratios: pixels matched across an occlusion boundary are outliers
+        g = np.clip(np.median(a[good] / b[good], axis=0), 0.5, 2.0)
+        return None if np.abs(g - 1.0).max() <= self.match_tol else g.astype(np.float32)
+
     def _extra(self) -> int:
         """Gate widening (work pixels) for the hands' motion over the reused pairs: the same on every pair, fresh
         or reused, so that a still hand's mask does not change with the depth refresh cycle (pose jitter)."""
@@ -469,7 +520,7 @@ class DepthSegmenter:
         g = 5 + 2 * int(extra)
         grow = np.ones((g, g), np.uint8)
         ww, wh = self.work
-        for img, half, (gate0, dd) in ((left, hl_, cache[0]), (right, hr_, cache[1])):
+        for is_right, img, half, (gate0, dd) in ((False, left, hl_, cache[0]), (True, right, hr_, cache[1])):
             m = np.zeros((wh, ww), np.uint8)
             if self.roi:
                 bx, by, bw, bh = cv2.boundingRect(gate0)
@@ -484,6 +535,8 @@ class DepthSegmenter:
                 x0, y0, x1, y1 = 0, 0, ww, wh
             gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
             small = self._small(img, half, (y0, y1), (x0, x1))[:, x0:x1]
+            if is_right and self.right_gain is not None:  # the right camera's colours onto the left one's
+                small = cv2.convertScaleAbs(small.astype(np.float32) * self.right_gain)
             if self.handmask is not None:  # real-skin colour model + hole filling inside the gate (handmask.py)
                 mc = self.handmask.mask(small, gate, self.hist, left)
             else:
