@@ -2,6 +2,7 @@
 
     .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
         [--pad-left] [--no-handmask] [--arm-near] [--jitter N] [--time]
+        [--right-gain G] [--right-wb R,B] [--right-blur S] [--right-dy PX] [--right-noise SIGMA] [--right-real]
 
 We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
 rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
@@ -26,6 +27,11 @@ alone, before features); then the totals, beside the single-image detector on th
 depth segmenter's SGBM does NOT see the left ~30 % of the picture (DepthSegmenter.pad_left = False; on by default,
 ``--pad-left`` kept for old command lines); ``--no-handmask``: the depth-gated masks without blender_handar/handmask.py (the per-frame near/far
 colour ratio alone), for before/after.
+
+A second camera that is not the first: ``--right-gain`` (exposure, all channels x G), ``--right-wb R,B`` (red and
+blue channel gains), ``--right-blur`` (Gaussian sigma, px), ``--right-dy`` (vertical shift, residual rectification
+error, px), ``--right-noise`` (sensor noise sigma) perturb ONLY the right view (see perturb_right);
+``--right-real`` = gain 0.8, wb 1.1,0.92, blur 0.8, dy 1.0 (a realistic pair of webcams).
 """
 
 from __future__ import annotations
