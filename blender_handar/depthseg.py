@@ -482,8 +482,8 @@ class DepthSegmenter:
 
     def _right_gain(self, ll, rl, d):
         """Per-channel (B, G, R) gains that bring the right camera's colours onto the left one's, or None when
-        the two agree within ``match_tol``: the ratio of the channel sums over the pixels SGBM matched (left
-        (x, y) against right (x - d, y); under- and over-exposed ones left out). Two real webcams differ in
+        the two agree within ``match_tol``: per channel, the median of the left/right ratios over the pixels SGBM
+        matched (left (x, y) against right (x - d, y); under- and over-exposed ones left out). Two real webcams differ in
         exposure gain and white balance; the colour model is learnt on the left view only, so without this the
         right view's hand falls out of it (bench_real_stereo --right-wb 1.15,0.9: hands found 24 -> 17/24).
         The gains scale the right view for SGBM (its costs and thresholds are absolute grey levels) and for the
