@@ -40,10 +40,17 @@ def stats(values) -> dict | None:
     return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "mean": float(a.mean()), "n": len(a)}
 
 
+USABLE_CENTER_MM = 25.0  # a pose this close to the truth (centre) ...
+USABLE_ROTATION_DEG = 15.0  # ... and rotation still puts content on the palm: counted by ``usable_pose_rate``
+
+
 def evaluate(gt: list, results: list, use_filtered: bool = True) -> dict:
-    """``results``: :class:`~blender_handar.tracker.FrameResult` objects, frame by frame with ``gt``."""
+    """``results``: :class:`~blender_handar.tracker.FrameResult` objects, frame by frame with ``gt``.
+    ``pose_rate`` counts the eligible frames (ground-truth anchor open and fully visible) with any pose;
+    ``usable_pose_rate`` only those whose pose is within USABLE_CENTER_MM and USABLE_ROTATION_DEG of the truth (a
+    pose on the wrong thing is not a pose)."""
     ec, en, er, ef = [], [], [], []
-    eligible = with_pose = false_pose = 0
+    eligible = with_pose = usable = false_pose = 0
     for g_row, res in zip(gt, results):
         g = gt_anchor(g_row)
         a = res.anchor
@@ -62,9 +69,12 @@ def evaluate(gt: list, results: list, use_filtered: bool = True) -> dict:
         ec.append(1000 * np.linalg.norm(T[:3, 3] - Tg[:3, 3]))
         en.append(angle_deg(T[:3, 2], Tg[:3, 2]))
         er.append(rotation_angle_deg(T, Tg))
+        if fully_visible(g):
+            usable += ec[-1] <= USABLE_CENTER_MM and er[-1] <= USABLE_ROTATION_DEG
         if a.fingertips_m:
             ef.extend(1000 * np.array(fingertip_errors(a.fingertips_m, g["fingertips_m"])))
     return {"frames": len(results), "eligible": eligible, "pose_rate": with_pose / eligible if eligible else None,
+            "usable_pose_rate": usable / eligible if eligible else None,
             "measured": len(ec), "false_pose": false_pose,
             "center_mm": stats(ec), "normal_deg": stats(en), "rotation_deg": stats(er), "fingertip_mm": stats(ef)}
 

@@ -37,7 +37,10 @@ def test_evaluate_measures_errors_and_pose_rate():
     results = [FrameResult(0, 0.0, [_hand(_pose(0.003))]), FrameResult(1, 0.1, [_hand(_pose(0.0, 0.004))]),
                FrameResult(2, 0.2, [_hand(_pose(), state="held")]), FrameResult(3, 0.3, [])]
     ev = evaluate(gt, results)
-    assert ev["eligible"] == 4 and ev["pose_rate"] == pytest.approx(0.5)
+    assert ev["eligible"] == 4 and ev["pose_rate"] == pytest.approx(0.5) and ev["usable_pose_rate"] == pytest.approx(0.5)
+    results[1] = FrameResult(1, 0.1, [_hand(_pose(0.0, 0.04))])   # 40 mm off: a pose, but not a usable one
+    ev2 = evaluate(gt, results)
+    assert ev2["pose_rate"] == pytest.approx(0.5) and ev2["usable_pose_rate"] == pytest.approx(0.25)
     assert ev["center_mm"]["median"] == pytest.approx(3.5) and ev["normal_deg"]["median"] == pytest.approx(0)
     assert "palm centre (mm)               3.5 / 4.0" in format_summary(ev)
 

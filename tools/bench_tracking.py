@@ -214,14 +214,15 @@ def main(argv=None):
         print(json.dumps(report, indent=1))
         return 0
     print("\n### Accuracy (anchor hand; independent = every pair on its own, tracking = smoothed)\n")
-    print("| session | preset | mode | pose rate | centre mm med / p95 | normal deg med / p95 | rotation deg med / p95"
+    print("| session | preset | mode | pose rate | usable (<= 25 mm, 15 deg) | centre mm med / p95 | normal deg med / p95 | rotation deg med / p95"
           " | fingertips mm med / p95 | frames |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for e in report:
         for mode in ("independent", "tracking"):
             ev = e[mode]
             pr = "-" if ev["pose_rate"] is None else f"{100 * ev['pose_rate']:.1f} % of {ev['eligible']}"
-            print(f"| {Path(e['session']).name} | {e['preset']} | {mode} | {pr} | {fmt(ev['center_mm'])} / "
+            ur = "-" if ev.get("usable_pose_rate") is None else f"{100 * ev['usable_pose_rate']:.1f} %"
+            print(f"| {Path(e['session']).name} | {e['preset']} | {mode} | {pr} | {ur} | {fmt(ev['center_mm'])} / "
                   f"{fmt(ev['center_mm'], 'p95')} | {fmt(ev['normal_deg'])} / {fmt(ev['normal_deg'], 'p95')} | "
                   f"{fmt(ev['rotation_deg'])} / {fmt(ev['rotation_deg'], 'p95')} | {fmt(ev['fingertip_mm'])} / "
                   f"{fmt(ev['fingertip_mm'], 'p95')} | {ev['frames']} |")
