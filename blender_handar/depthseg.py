@@ -14,6 +14,13 @@ from .perception.features import cc_stats  # (uint16-label connected components,
 from .stereo import StereoRig
 
 
+def _scaled(img, gain):
+    """``img`` (uint8, BGR) with its channels multiplied by ``gain`` (saturating), or ``img`` itself for None."""
+    import cv2
+
+    return img if gain is None else cv2.convertScaleAbs(img.astype(np.float32) * gain)
+
+
 class OutlineHand:
     """A right-view hand reduced to what stereo needs (outline, palm disc, bbox, area): no fingertips, posture or
     count, which association then does not compare. Built from a depth-gated mask blob in ~0.1 ms, against a few
@@ -268,7 +275,7 @@ class DepthSegmenter:
         # when the residual is beyond match_tol (the first pair, or the exposure changed)
         gain = self.right_gain
         for attempt in range(2):
-            rl = rl0 if gain is None else cv2.convertScaleAbs(rl0.astype(np.float32) * gain)
+            rl = _scaled(rl0, gain)
             d, band = self._disparity(ll, rl)
             g = self._right_gain(ll, rl, d)
             if g is not None:
@@ -483,8 +490,8 @@ class DepthSegmenter:
     def _right_gain(self, ll, rl, d):
         """Per-channel (B, G, R) gains that bring the right camera's colours onto the left one's, or None when
         the two agree within ``match_tol``: per channel, the median of the left/right ratios over the pixels SGBM
-        matched (left (x, y) against right (x - d, y); under- and over-exposed ones left out). Two real webcams differ in
-        exposure gain and white balance; the colour model is learnt on the left view only, so without this the
+        matched (left (x, y) against right (x - d, y); under- and over-exposed ones left out). Two real webcams
+        differ in exposure gain and white balance; the colour model is learnt on the left view only, so without this the
         right view's hand falls out of it (bench_real_stereo --right-wb 1.15,0.9: hands found 24 -> 17/24).
         The gains scale the right view for SGBM (its costs and thresholds are absolute grey levels) and for the
         colour back-projection; ZNCC (the palm plane) is gain-invariant already and reads the unscaled images."""
@@ -535,8 +542,8 @@ class DepthSegmenter:
                 x0, y0, x1, y1 = 0, 0, ww, wh
             gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
             small = self._small(img, half, (y0, y1), (x0, x1))[:, x0:x1]
-            if is_right and self.right_gain is not None:  # the right camera's colours onto the left one's
-                small = cv2.convertScaleAbs(small.astype(np.float32) * self.right_gain)
+            if is_right:  # the right camera's colours onto the left one's
+                small = _scaled(small, self.right_gain)
             if self.handmask is not None:  # real-skin colour model + hole filling inside the gate (handmask.py)
                 mc = self.handmask.mask(small, gate, self.hist, left)
             else:

@@ -26,6 +26,7 @@ import numpy as np
 
 from .filters import PoseFilter, PoseFilterParams, PostureHysteresis
 from .pose import orient_normal, palm_frame, ray_plane, unrectify_points, vnorm
+from .perception.detector import SMALLER_THAN_FIRST
 from .depthseg import DepthSegmenter, OutlineHand, outline_hands  # noqa: F401  (OutlineHand, outline_hands re-exported)
 from .stereo import StereoRig, StereoSettings, associate, median, stereo_hand
 
@@ -389,7 +390,7 @@ class Tracker:
         blob = None
         for cand in getattr(det, "last_candidates", None) or []:
             hand, _score, why = cand
-            if why != "smaller than the first hand":
+            if why != SMALLER_THAN_FIRST:
                 continue  # rejected on its own (noise, a face, a low score): not a hand
             f = k / s
             h = copy.copy(hand) if abs(f - 1.0) < 1e-12 else hand.scaled(f)  # (a copy: the mark below)

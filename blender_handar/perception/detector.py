@@ -22,7 +22,7 @@ import numpy as np
 from . import posture as _posture
 from .faces import detect_faces
 from .features import Hand, analyse_mask
-from .skin import SkinModel, exposed_ycc, shifted_ycc, to_bgr8
+from .skin import EXPOSURE_BELOW, SkinModel, exposed_ycc, shifted_ycc, to_bgr8
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
@@ -34,6 +34,7 @@ DARK_MAX_HANDS = 1  # an under-exposed picture (skin.EXPOSURE_BELOW) reports at 
 # real photos, 1 -> 2 / 1 -> 2 / 0 -> 1 on the 44 gain / backlit / spotlit darkened ones)
 DIM_RETRY_BELOW = 120.0  # no hand found in a picture with mean luminance below this: one more look with the exposure
 # normalised (a backlit hand: a window or lamp in view keeps the mean up; synthetic renders: mean 89-216)
+SMALLER_THAN_FIRST = "smaller than the first hand"  # why a second hand was dropped (the tracker takes its anchor back)
 GIVE_UP_RATIO = 17.0  # area / (pi r^2) above which _score's 5 / ratio factor alone puts a blob under the 0.3 cut
 RELEARN_BELOW = 0.72  # re-learn when some hand's posture confidence is below this (a confident first look stays)
 RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look's pixels and grow by <= [1] x
@@ -168,12 +169,11 @@ class HandDetector:
             self._faces_small = detect_faces(small, work_width=small.shape[1], min_size_frac=0.08)
         return self._faces_small
 
-    def probability(self, image, faces_small=None, exposure_below: float | None = None) -> tuple:
+    def probability(self, image, faces_small=None, exposure_below: float = EXPOSURE_BELOW) -> tuple:
         """(skin probability uint8 at work resolution, small BGR, scale, faces at work resolution)."""
         bgr, small, s = self._prepare(image)
         if self.exposure:
-            ycc, self._exposure_gamma = exposed_ycc(small) if exposure_below is None else \
-                exposed_ycc(small, exposure_below)
+            ycc, self._exposure_gamma = exposed_ycc(small, exposure_below)
         else:
             ycc, self._exposure_gamma = shifted_ycc(small), 1.0
         faces = self._faces(small, single=False) if faces_small is None else faces_small
@@ -439,7 +439,7 @@ class HandDetector:
             first = out[0]
             why = None
             if hd.palm_radius < 0.7 * first.palm_radius:
-                why = "smaller than the first hand"
+                why = SMALLER_THAN_FIRST
             elif hd.score < 0.6:
                 why = f"second hand, low score {hd.score:.2f}"
             elif hd.extended_fingers == 0 and hd.details.get("area_ratio", 2.0) > 3.5:
@@ -465,7 +465,7 @@ class HandDetector:
         if not hands and self.exposure and self._exposure_gamma >= 1.0 and DIM_RETRY_BELOW > 0:
             # nothing found in a picture of middling brightness: a backlit hand (a window or lamp in view kept the
             # mean up) may still be too dark for the chroma model - look once more with the exposure normalised
-            if float(cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)[::8, ::8].mean()) < DIM_RETRY_BELOW:
+            if float(self._gray[::8, ::8].mean()) < DIM_RETRY_BELOW:   # (_look's grey of ``small``)
                 hands, small, s, faces, _ = self._look(bgr, (w, h), DIM_RETRY_BELOW)
         self.last_timings = {"segment": (t1 - t0) * 1000.0, "features": (time.perf_counter() - t1) * 1000.0}
         self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
@@ -474,7 +474,7 @@ class HandDetector:
         self._frame += 1
         return hands
 
-    def _look(self, bgr: np.ndarray, full_wh, exposure_below: float | None = None) -> tuple:
+    def _look(self, bgr: np.ndarray, full_wh, exposure_below: float = EXPOSURE_BELOW) -> tuple:
         """One look at a picture: (hands, small BGR, scale, faces at work resolution, time the mask was ready)."""
         w, h = full_wh
         p, small, s, faces = self.probability(bgr, exposure_below=exposure_below)

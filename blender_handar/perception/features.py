@@ -553,6 +553,18 @@ def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     return -_unit(mean)
 
 
+def _slice_widths(m: np.ndarray, along: np.ndarray, r: float, a: float, b: float, n: int):
+    """The hand's width (px) in ``n`` slices 0.1 r thick from ``a`` r to ``b`` r along the wrist direction (``m``:
+    the 0/1 hand, ``along``: each pixel's distance along that direction from the palm circle's centre), or None
+    with fewer than 10 pixels there."""
+    step = 0.1 * r
+    t = along[m.view(np.bool_)]   # (m is 0/1)
+    t = t[(t >= a * r) & (t < b * r)]
+    if len(t) < 10:
+        return None
+    return np.bincount(((t - a * r) / step).astype(np.intp), minlength=n)[:n] / step
+
+
 def _wrist_drop(m: np.ndarray, along: np.ndarray, r: float, t_entry: float):
     """Distance (px along the wrist direction from the circle's centre) of the wrist below a palm circle that sits
     high: the first 0.1 r slice 0.6-3.5 r towards the arm narrower than WRIST_DROP palm widths (2 r) after which the
@@ -560,11 +572,9 @@ def _wrist_drop(m: np.ndarray, along: np.ndarray, r: float, t_entry: float):
     enters the picture (``t_entry``, px along the same axis). None without such a wrist (no arm entering the
     picture, an arm as wide as the hand, the end of the blob)."""
     step = 0.1 * r
-    t = along[m.view(np.bool_)]   # (m is 0/1)
-    t = t[(t >= 0.6 * r) & (t < 5.1 * r)]
-    if len(t) < 10:
+    hist = _slice_widths(m, along, r, 0.6, 5.1, 45)
+    if hist is None:
         return None
-    hist = np.bincount(((t - 0.6 * r) / step).astype(np.intp), minlength=45)[:45] / step
     lim = WRIST_DROP * 2.0 * r
     narrow = (hist[:30] < lim).nonzero()[0]
     if not len(narrow):
@@ -582,11 +592,9 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
     of the hand 0.6-2.4 r towards the arm, when it is clearly narrower than the palm and the arm continues beyond
     it; None otherwise (no forearm in view)."""
     step = 0.1 * r
-    t = along[m.view(np.bool_)]   # (m is 0/1)
-    t = t[(t >= 0.4 * r) & (t < 2.8 * r)]
-    if len(t) < 10:
+    hist = _slice_widths(m, along, r, 0.4, 2.8, 24)   # width per slice, px
+    if hist is None:
         return None
-    hist = np.bincount(((t - 0.4 * r) / step).astype(np.intp), minlength=24)[:24] / step   # width per slice, px
     lo, hi = 2, 20   # slices 0.6 r .. 2.4 r
     i = lo + int(hist[lo:hi].argmin())
     if i in (lo, hi - 1) or hist[i] > PALM_WRIST_NARROW * 2.0 * r or hist[min(23, i + 3)] < 0.5 * r:

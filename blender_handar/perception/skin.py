@@ -98,13 +98,17 @@ def grey_shift(ycc: np.ndarray) -> tuple[float, float]:
     return float(np.clip(cr, -MAX_SHIFT, MAX_SHIFT)), float(np.clip(cb, -MAX_SHIFT, MAX_SHIFT))
 
 
-def shifted_ycc(bgr: np.ndarray) -> np.ndarray:
-    """YCrCb with the grey-world chroma shift removed (still uint8, saturating)."""
-    ycc = cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb)
+def _without_grey_shift(ycc: np.ndarray) -> np.ndarray:
+    """``ycc`` with its grey-world chroma shift removed (still uint8, saturating)."""
     dcr, dcb = grey_shift(ycc)
     if dcr or dcb:
         ycc = cv2.subtract(ycc, (0.0, dcr, dcb, 0.0))
     return ycc
+
+
+def shifted_ycc(bgr: np.ndarray) -> np.ndarray:
+    """YCrCb with the grey-world chroma shift removed (still uint8, saturating)."""
+    return _without_grey_shift(cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb))
 
 
 # Under-exposure (a window or lamp behind the hand set the camera's exposure): the hand's chroma (Cr-128, Cb-128)
@@ -176,11 +180,7 @@ def exposed_ycc(bgr: np.ndarray, below: float = EXPOSURE_BELOW) -> tuple:
     :func:`shifted_ycc` (exponent 1.0) on well-exposed pictures (mean luminance >= ``below``)."""
     ycc = cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb)
     gamma = exposure_gamma(ycc, below)
-    ycc = normalise_exposure(ycc, gamma)
-    dcr, dcb = grey_shift(ycc)
-    if dcr or dcb:
-        ycc = cv2.subtract(ycc, (0.0, dcr, dcb, 0.0))
-    return ycc, gamma
+    return _without_grey_shift(normalise_exposure(ycc, gamma)), gamma
 
 
 def chroma_hist(ycc: np.ndarray, mask: np.ndarray | None = None, bins: int = BINS) -> np.ndarray:
