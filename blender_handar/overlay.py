@@ -2,7 +2,9 @@
 
 :func:`draw_tracking` draws one ``tracking.jsonl`` row on the left camera image it came from: the palm frame's
 axes (X red, Y green, Z blue, 4 cm) projected with the left camera's K and distortion, the palm centre, the
-fingertips, and each hand's role, posture and state.
+fingertips, and each hand's role, posture and state. :func:`draw_hands` draws single-image perception (``handar
+detect --debug-dir``); :func:`draw_tracking_debug` a whole stereo pair as the tracker saw it (``handar track
+--debug-dir``).
 """
 
 from __future__ import annotations
@@ -54,3 +56,103 @@ def draw_tracking(left_bgr: np.ndarray, row: dict, K, D=None) -> np.ndarray:
     cv2.putText(img, f"frame {row.get('frame', '?')}", (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
                 cv2.LINE_AA)
     return img
+
+
+def draw_hands(image_bgr, mask, hands, faces=(), rejected=()):
+    """Debug picture: skin mask tinted, hand contours, palm circle (and the finger-search rings), wrist direction,
+    fingertips, label; rejected candidate blobs are outlined in red with the reason."""
+    from .perception.features import RING, TIP_MIN
+
+    out = image_bgr.copy()
+    if mask is not None and mask.any():
+        tint = np.zeros_like(out)
+        tint[:, :, 1] = 255
+        sel = mask > 0
+        out[sel] = (0.6 * out[sel] + 0.4 * tint[sel]).astype(np.uint8)
+    sc = max(1, int(round(out.shape[1] / 640)))
+    for (x, y, w, h) in faces:
+        cv2.rectangle(out, (x, y), (x + w, y + h), (255, 0, 255), 2 * sc)
+        cv2.putText(out, "face", (x, max(12, y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (255, 0, 255), sc)
+    for hd, why in rejected:
+        cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2)], -1, (0, 0, 255), sc)
+        x, y, w, h = hd.bbox
+        cv2.putText(out, f"rejected: {why}", (x, y + h + 14 * sc), cv2.FONT_HERSHEY_SIMPLEX, 0.45 * sc, (0, 0, 255), sc)
+    for i, hd in enumerate(hands):
+        cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2)], -1, (0, 255, 255), 2 * sc)
+        c = (int(hd.palm_center[0]), int(hd.palm_center[1]))
+        cv2.circle(out, c, int(hd.palm_radius), (255, 128, 0), 2 * sc)
+        cv2.circle(out, c, int(hd.palm_radius * RING), (255, 200, 0), 1)
+        cv2.circle(out, c, int(hd.palm_radius * TIP_MIN), (200, 200, 200), 1)
+        cv2.circle(out, c, 3 * sc, (255, 128, 0), -1)
+        e = (int(c[0] + hd.direction[0] * hd.palm_radius * 1.5), int(c[1] + hd.direction[1] * hd.palm_radius * 1.5))
+        cv2.arrowedLine(out, c, e, (255, 0, 0), sc)
+        for k, t in enumerate(hd.fingertips):
+            col = (0, 128, 255) if k == hd.thumb_index else (0, 0, 255)
+            cv2.circle(out, (int(t[0]), int(t[1])), 6 * sc, col, -1)
+        for v in hd.valleys:
+            cv2.circle(out, (int(v[0]), int(v[1])), 4 * sc, (255, 255, 0), -1)
+        x, y, w, h = hd.bbox
+        label = f"{i}: {hd.posture} {hd.extended_fingers}f {hd.confidence:.2f} {hd.handedness}"
+        cv2.putText(out, label, (x, max(16 * sc, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (0, 0, 0), 3 * sc)
+        cv2.putText(out, label, (x, max(16 * sc, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (255, 255, 255), sc)
+    return out
+
+
+def _tint(img, mask, colour=(0, 255, 0), alpha=0.4):
+    """``img`` with the pixels under ``mask`` (any resolution: resized to the image's) blended towards
+    ``colour``, in place."""
+    if mask is None:
+        return img
+    h, w = img.shape[:2]
+    m = mask if mask.shape[:2] == (h, w) else cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
+    sel = m > 0
+    if sel.any():
+        img[sel] = ((1.0 - alpha) * img[sel] + alpha * np.asarray(colour, np.float64)).astype(np.uint8)
+    return img
+
+
+def draw_tracking_debug(left_bgr, right_bgr, row: dict, debug: dict | None, K, D=None,
+                        timings: dict | None = None) -> np.ndarray:
+    """One stereo pair as the tracker saw it, left view | right view (what ``handar track --debug-dir`` writes).
+
+    Left: the hand mask perception worked on (tinted green: the depth-gated skin mask, or the skin mask of the
+    colour-only path), each left-view hand's contour, palm circle, wrist->fingers arrow and fingertips, candidates
+    the detector rejected (red, with the reason), and the tracking row on top (palm axes X red / Y green / Z blue,
+    roles, postures, states). Right: the right view's mask and the outlines stereo matched against. Header: the
+    frame, whether the depth map was fresh, reused or not used (colour only), and the stage times in ms.
+    ``debug``: :attr:`Tracker.last_debug` of that pair (None: the tracking row only)."""
+    def bgr(img):
+        return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
+
+    left, right = bgr(left_bgr), bgr(right_bgr)
+    if debug is not None:
+        ml = debug.get("mask_left")
+        if ml is not None and ml.shape[:2] != left.shape[:2]:
+            ml = cv2.resize(ml, (left.shape[1], left.shape[0]), interpolation=cv2.INTER_NEAREST)
+        left = draw_hands(left, ml, debug.get("hands_left") or [], (), debug.get("rejected_left") or [])
+        _tint(right, debug.get("mask_right"))
+        for hd in debug.get("hands_right") or []:
+            cv2.drawContours(right, [np.asarray(hd.contour).reshape(-1, 1, 2).astype(np.int32)], -1, (0, 255, 255), 2)
+            c = (int(hd.palm_center[0]), int(hd.palm_center[1]))
+            cv2.circle(right, c, int(hd.palm_radius), (255, 128, 0), 2)
+            cv2.circle(right, c, 3, (255, 128, 0), -1)
+    left = draw_tracking(left, row, K, D)
+    if right.shape[0] != left.shape[0]:
+        right = cv2.resize(right, (int(round(right.shape[1] * left.shape[0] / right.shape[0])), left.shape[0]))
+    out = np.hstack([left, right])
+    if debug is None:
+        mode = "tracking row only"
+    elif not debug.get("depth"):
+        mode = "colour only (nothing near in depth)"
+    else:
+        mode = "depth map reused" if debug.get("cached") else "depth map fresh"
+    text = f"{mode}"
+    if timings:
+        text += "  " + "  ".join(f"{k} {float(timings[k]):.1f}" for k in ("segment", "features", "stereo", "pose",
+                                                                          "filter", "total") if k in timings) + " ms"
+    y = out.shape[0] - 10
+    cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(out, "right view", (left.shape[1] + 8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return out

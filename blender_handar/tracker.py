@@ -229,6 +229,8 @@ class Tracker:
                                             self.settings.detector_work_width)
             self.segmenter.interval = max(1, int(self.settings.depth_interval))
         self._lock = threading.Lock()
+        self.debug = False  # True: keep what perception saw in each pair (masks, 2D hands) in ``last_debug``
+        self.last_debug: dict | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -278,10 +280,13 @@ class Tracker:
                     timings["features"] = (time.perf_counter() - t_f) * 1000.0
                     if not hl or not hr:
                         hl = hr = None
+            depth_masks = None if hl is None else (ms[0], ms[1], k)
             if hl is None:  # colour-only perception (also when nothing near was found)
                 hl = self._detect(0, left, timings)
                 hl += self._rescue_anchor(self.detectors[0], hl, 1.0)
                 hr = self._detect(1, right, timings)
+            if self.debug:
+                self.last_debug = self._debug_record(depth_masks, hl, hr)
             t1 = time.perf_counter()
             stereo = []
             prevs = [self._predict(h) for h in hl]  # the tracks these hands most likely continue
@@ -329,6 +334,22 @@ class Tracker:
             timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
                             "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
             return FrameResult(frame=int(frame), time=float(t), hands=hands, timings=timings)
+
+    def _debug_record(self, depth_masks, hl, hr) -> dict:
+        """What perception saw in this pair, in input-image pixels (for :func:`overlay.draw_tracking_debug`):
+        the left and right hand masks (work resolution, ``mask_scale`` input pixels per mask pixel; None on the
+        colour-only path), the 2D hands of both views and the left view's rejected candidates with the reason."""
+        det = self.detectors[0]
+        k = 1.0 if depth_masks is None else float(depth_masks[2])
+        rejected = []
+        if hasattr(det, "rejected_candidates"):
+            rejected = [(h if k == 1.0 else h.scaled(k), why) for h, why in det.rejected_candidates()]
+        seg = self.segmenter
+        return {"depth": depth_masks is not None,
+                "cached": bool(depth_masks is not None and seg is not None and seg.last_cached),
+                "mask_left": None if depth_masks is None else depth_masks[0],
+                "mask_right": None if depth_masks is None else depth_masks[1],
+                "mask_scale": k, "hands_left": list(hl), "hands_right": list(hr), "rejected_left": rejected}
 
     def _predict(self, hand):
         """The track this left-view hand most likely continues (the nearest last image position within 2.5 palm

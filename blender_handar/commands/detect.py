@@ -53,46 +53,10 @@ def read_image(path: str):
 
 
 def overlay(image_bgr, mask, hands, faces=(), rejected=()):
-    """Debug picture: skin mask tinted, hand contours, palm circle (and the finger-search rings), wrist direction,
-    fingertips, label; rejected candidate blobs are outlined in red with the reason."""
-    import cv2
-    import numpy as np
+    """Debug picture of one image: see :func:`blender_handar.overlay.draw_hands`."""
+    from ..overlay import draw_hands
 
-    from ..perception.features import RING, TIP_MIN
-
-    out = image_bgr.copy()
-    if mask is not None and mask.any():
-        tint = np.zeros_like(out)
-        tint[:, :, 1] = 255
-        sel = mask > 0
-        out[sel] = (0.6 * out[sel] + 0.4 * tint[sel]).astype(np.uint8)
-    sc = max(1, int(round(out.shape[1] / 640)))
-    for (x, y, w, h) in faces:
-        cv2.rectangle(out, (x, y), (x + w, y + h), (255, 0, 255), 2 * sc)
-        cv2.putText(out, "face", (x, max(12, y - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (255, 0, 255), sc)
-    for hd, why in rejected:
-        cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2)], -1, (0, 0, 255), sc)
-        x, y, w, h = hd.bbox
-        cv2.putText(out, f"rejected: {why}", (x, y + h + 14 * sc), cv2.FONT_HERSHEY_SIMPLEX, 0.45 * sc, (0, 0, 255), sc)
-    for i, hd in enumerate(hands):
-        cv2.drawContours(out, [hd.contour.reshape(-1, 1, 2)], -1, (0, 255, 255), 2 * sc)
-        c = (int(hd.palm_center[0]), int(hd.palm_center[1]))
-        cv2.circle(out, c, int(hd.palm_radius), (255, 128, 0), 2 * sc)
-        cv2.circle(out, c, int(hd.palm_radius * RING), (255, 200, 0), 1)
-        cv2.circle(out, c, int(hd.palm_radius * TIP_MIN), (200, 200, 200), 1)
-        cv2.circle(out, c, 3 * sc, (255, 128, 0), -1)
-        e = (int(c[0] + hd.direction[0] * hd.palm_radius * 1.5), int(c[1] + hd.direction[1] * hd.palm_radius * 1.5))
-        cv2.arrowedLine(out, c, e, (255, 0, 0), sc)
-        for k, t in enumerate(hd.fingertips):
-            col = (0, 128, 255) if k == hd.thumb_index else (0, 0, 255)
-            cv2.circle(out, (int(t[0]), int(t[1])), 6 * sc, col, -1)
-        for v in hd.valleys:
-            cv2.circle(out, (int(v[0]), int(v[1])), 4 * sc, (255, 255, 0), -1)
-        x, y, w, h = hd.bbox
-        label = f"{i}: {hd.posture} {hd.extended_fingers}f {hd.confidence:.2f} {hd.handedness}"
-        cv2.putText(out, label, (x, max(16 * sc, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (0, 0, 0), 3 * sc)
-        cv2.putText(out, label, (x, max(16 * sc, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (255, 255, 255), sc)
-    return out
+    return draw_hands(image_bgr, mask, hands, faces, rejected)
 
 
 def run(args) -> int:

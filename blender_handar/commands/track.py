@@ -45,6 +45,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--beta", type=float, metavar="B", help="One Euro beta for position (s/m; rotation gets "
                         "B/10 s/rad; default 40)")
     parser.add_argument("--no-smoothing", action="store_true", help="report the raw per-frame pose")
+    parser.add_argument("--debug-dir", metavar="DIR", help="write a picture per pair, DIR/<frame>_debug.jpg: left "
+                        "view | right view with the hand masks, contours, palm circles, fingertips, rejected "
+                        "candidates, the palm axes and the stage times (why a hand was missed or misread)")
+    parser.add_argument("--debug-every", type=int, default=1, metavar="N",
+                        help="with --debug-dir: a picture for every Nth pair only (default 1: every pair)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -81,7 +86,19 @@ def run(args) -> int:
             raise HandARError("--beta must not be negative")
         settings.filter.position.beta = float(args.beta)
         settings.filter.rotation.beta = float(args.beta) / 10.0
+    debug_every = int(getattr(args, "debug_every", 1))
+    if debug_every < 1:
+        raise HandARError("--debug-every must be at least 1")
+    debug_dir = Path(args.debug_dir) if getattr(args, "debug_dir", None) else None
+    if debug_dir is not None:
+        if debug_dir.exists() and not debug_dir.is_dir():
+            raise HandARError(f"--debug-dir {debug_dir} is a file, not a folder")
+        try:
+            debug_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise HandARError(f"cannot create {debug_dir}: {exc.strerror or exc}") from None
     tracker = Tracker(calib, settings, rectified_input=args.rectified, independent=args.independent)
+    tracker.debug = debug_dir is not None
     outs = []
     targets = []
     if args.out:
@@ -117,6 +134,8 @@ def run(args) -> int:
                 line = res.to_json()
                 for o in outs:
                     o.write(line)
+                if debug_dir is not None and n % debug_every == 0:
+                    _write_debug(debug_dir, fr, line, tracker.last_debug, calib, res.timings)
                 n += 1
                 a = res.anchor
                 with_pose += a is not None and a.camera_from_palm is not None
@@ -136,3 +155,21 @@ def run(args) -> int:
         print(f"handar track: {n} pairs in {el:.1f} s ({n / max(el, 1e-9):.0f} pairs/s), anchor pose in "
               f"{100.0 * with_pose / n:.1f} % -> {', '.join(str(o.path) for o in outs)}", file=sys.stderr)
     return 0
+
+
+def _write_debug(folder: Path, fr, row: dict, debug, calib, timings) -> None:
+    """DIR/<frame:06d>_debug.jpg: the pair as the tracker saw it (overlay.draw_tracking_debug), written
+    atomically (a crash never leaves half a picture)."""
+    import cv2
+
+    from ..errors import HandARError
+    from ..fileio import atomic_path
+    from ..overlay import draw_tracking_debug
+
+    vis = draw_tracking_debug(fr.left, fr.right, row, debug, calib.K1, calib.D1, timings)
+    path = folder / f"{int(fr.index):06d}_debug.jpg"
+    with atomic_path(path) as tmp:
+        ok, buf = cv2.imencode(".jpg", vis, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        if not ok:
+            raise HandARError(f"cannot encode a debug picture for frame {fr.index}")
+        tmp.write_bytes(buf.tobytes())
