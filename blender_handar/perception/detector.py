@@ -21,7 +21,7 @@ import numpy as np
 
 from . import posture as _posture
 from .faces import detect_faces
-from .features import Hand, analyse_mask
+from .features import Hand, analyse_mask, cc_stats
 from .skin import EXPOSURE_BELOW, SkinModel, exposed_ycc, shifted_ycc, to_bgr8
 
 
@@ -64,7 +64,7 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     thin = m01 & (1 - solid)
     if not thin.any():
         return m01
-    n_p, plab, pst, _ = cv2.connectedComponentsWithStats(solid, connectivity=8)
+    n_p, plab, pst, _ = cc_stats(solid)
     if n_p <= 2:
         return m01
     big = np.zeros(n_p, bool)
@@ -72,12 +72,14 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
     if int(big.sum()) < 2:
         return m01
-    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
+    n_t, tlab = _cc(thin)
     # which solid pieces each thin part touches: the largest and the smallest piece label in its 3x3 neighbourhood
-    pl = np.where(big[plab], plab, 0).astype(np.float32)
+    # (each piece's label, 0 off the big pieces, and the same with 1e9 there: per-label tables gathered by np.take)
+    ids = np.arange(n_p, dtype=np.float32)
+    pl = np.take(np.where(big, ids, np.float32(0)), plab)
     k3 = np.ones((3, 3), np.uint8)
     hi = cv2.dilate(pl, k3)
-    lo = cv2.erode(np.where(pl > 0, pl, np.float32(1e9)), k3)
+    lo = cv2.erode(np.take(np.where(big, ids, np.float32(1e9)), plab), k3)
     sel = (tlab > 0) & (hi > 0)
     if not sel.any():
         return m01
@@ -90,8 +92,23 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     if not bridge.any():
         return m01
     out = m01.copy()
-    out[bridge[tlab]] = 0
+    out[np.take(bridge, tlab)] = 0
     return out
+
+
+def _cc(m: np.ndarray):
+    """``cv2.connectedComponents(m, connectivity=8)`` with uint16 labels when they fit (the same labels)."""
+    if m.size < 65536:
+        return cv2.connectedComponents(m, connectivity=8, ltype=cv2.CV_16U)
+    return cv2.connectedComponents(m, connectivity=8)
+
+
+def _median_u8(img: np.ndarray) -> float:
+    """``float(np.median(img))`` of a uint8 image from its histogram (the same value: the middle element, or the
+    mean of the two middle ones)."""
+    c = np.cumsum(cv2.calcHist([np.ascontiguousarray(img)], [0], None, [256], [0, 256]).ravel().astype(np.int64))
+    n = int(c[-1])
+    return 0.5 * (int(np.searchsorted(c, (n - 1) // 2, side="right")) + int(np.searchsorted(c, n // 2, side="right")))
 
 
 class HandDetector:
@@ -148,7 +165,14 @@ class HandDetector:
         k = self._factor(w)
         if k > 1:  # integer factors keep INTER_AREA on its fast path
             sw, sh = max(1, w // k), max(1, h // k)
-            small = cv2.resize(bgr[: sh * k, : sw * k], (sw, sh), interpolation=self._interp(k))
+            small = None
+            if k == 3 and self._interp(k) == cv2.INTER_LINEAR and sw > 1 and sh > 1:
+                # bilinear at exactly 1/3 samples at 3 i + 1: pixel (3 i + 1, 3 j + 1) itself, which nearest
+                # sampling of the picture without its first row and column gives (the same pixels, ~2.5x cheaper)
+                small = cv2.resize(bgr[1: sh * k, 1: sw * k], None, fx=1.0 / 3.0, fy=1.0 / 3.0,
+                                   interpolation=cv2.INTER_NEAREST)
+            if small is None or small.shape[:2] != (sh, sw):
+                small = cv2.resize(bgr[: sh * k, : sw * k], (sw, sh), interpolation=self._interp(k))
         else:
             small = bgr
         return bgr, small, 1.0 / k
@@ -196,13 +220,13 @@ class HandDetector:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
         low = cv2.morphologyEx(low, cv2.MORPH_OPEN, k)
         low = cv2.morphologyEx(low, cv2.MORPH_CLOSE, k)
-        n, lab = cv2.connectedComponents(low, connectivity=8)
+        n, lab = _cc(low)
         if n <= 1:
             return low
-        strong = np.zeros(n, bool)
-        strong[lab[p >= threshold]] = True   # (fancy assignment: no sort needed)
-        strong[0] = False
-        return strong[lab].astype(np.uint8)
+        strong = np.zeros(n, np.uint8)
+        strong[lab[p >= threshold]] = 1   # (fancy assignment: no sort needed)
+        strong[0] = 0
+        return np.take(strong, lab)
 
     def _candidate_mask(self, p: np.ndarray, faces: list, threshold: int | None = None) -> np.ndarray:
         return self._split_mask(self._mask_from_prob(p, threshold), faces)
@@ -230,13 +254,13 @@ class HandDetector:
             b = np.bincount(idx[away & valid], minlength=ny * 1024).astype(np.float32)
             q = (f + 0.5) / (f + b + 1.0)
             # (x 255 and cast on the table, then gathered: the same per-element values, 8k instead of a frame)
-            pq = cv2.GaussianBlur((q * 255).astype(np.uint8)[idx], (5, 5), 0)
+            pq = cv2.GaussianBlur(np.take((q * 255).astype(np.uint8), idx), (5, 5), 0)
             nm = cv2.morphologyEx((pq >= 128).astype(np.uint8), cv2.MORPH_OPEN, k3)
-            n, lab = cv2.connectedComponents(nm, connectivity=8)
-            keep = np.zeros(n, bool)
-            keep[lab[(m > 0) & (nm > 0)]] = True
-            keep[0] = False
-            m = keep[lab].astype(np.uint8)
+            n, lab = _cc(nm)
+            keep = np.zeros(n, np.uint8)
+            keep[lab[(m > 0) & (nm > 0)]] = 1
+            keep[0] = 0
+            m = np.take(keep, lab)
             if not m.any():
                 break
         return m
@@ -255,7 +279,7 @@ class HandDetector:
         ``finger_bridge`` x the blob's widest inscribed radius (a finger, not a palm or a forearm) that joins two
         solid, hand-sized pieces is cut, so that each hand is analysed on its own. A finger touching only its own
         palm (every finger of one hand) stays."""
-        n, lab, st, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+        n, lab, st, _ = cc_stats(m01)
         if n <= 1:
             return m01
         min_area = max(12, self.min_area_frac * m01.size)
@@ -384,7 +408,7 @@ class HandDetector:
         if cc is not None and cc[0].shape == m01.shape and np.array_equal(cc[0], m01):
             n, lab, stats = cc[1]   # the same mask was labelled by _cut_finger_bridges (same labels)
         else:
-            n, lab, stats, _ = cv2.connectedComponentsWithStats(m01, connectivity=8)
+            n, lab, stats, _ = cc_stats(m01)
         self._last_lab = lab
         min_area = max(12, self.min_area_frac * H * W)
         cands = []
@@ -479,7 +503,7 @@ class HandDetector:
         w, h = full_wh
         p, small, s, faces = self.probability(bgr, exposure_below=exposure_below)
         self._gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
-        self._gray_med = float(np.median(self._gray[::4, ::4])) if self._gray.size else 128.0
+        self._gray_med = _median_u8(self._gray[::4, ::4]) if self._gray.size else 128.0
         m = self._candidate_mask(p, faces)
         t1 = time.perf_counter()
         hands = self._hands_from_small_mask(m, s, faces, (w, h))

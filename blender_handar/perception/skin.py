@@ -80,8 +80,26 @@ def load_model(path: str = MODEL_PATH) -> tuple:
     return s, n
 
 
+def _median_hist(h: np.ndarray) -> float:
+    """``np.median`` of the integer values counted by the histogram ``h`` (bin i = value i): the middle value, or
+    the mean of the two middle ones - the same number as np.median of the values themselves."""
+    c = np.cumsum(h.astype(np.int64))
+    n = int(c[-1])
+    return 0.5 * (int(np.searchsorted(c, (n - 1) // 2, side="right")) + int(np.searchsorted(c, n // 2, side="right")))
+
+
 def grey_shift(ycc: np.ndarray) -> tuple[float, float]:
     """Grey-world chroma shift (dCr, dCb) of an image, capped at MAX_SHIFT."""
+    if NEUTRAL <= 0:
+        # (the medians from histograms of the pixels that vote: the same values, without sorting)
+        sub = np.ascontiguousarray(ycc[::4, ::4])
+        keep = cv2.inRange(sub, (41, 0, 0), (244, 255, 255))   # 40 < Y < 245
+        hcr = cv2.calcHist([sub], [1], keep, [256], [0, 256]).ravel()
+        if float(hcr.sum()) < 16:
+            return 0.0, 0.0
+        cr = _median_hist(hcr) - 128.0
+        cb = _median_hist(cv2.calcHist([sub], [2], keep, [256], [0, 256]).ravel()) - 128.0
+        return float(min(max(cr, -MAX_SHIFT), MAX_SHIFT)), float(min(max(cb, -MAX_SHIFT), MAX_SHIFT))
     sub = ycc[::4, ::4].reshape(-1, 3)
     y = sub[:, 0]
     keep = (y > 40) & (y < 245)
@@ -185,8 +203,8 @@ def exposed_ycc(bgr: np.ndarray, below: float = EXPOSURE_BELOW) -> tuple:
 
 def chroma_hist(ycc: np.ndarray, mask: np.ndarray | None = None, bins: int = BINS) -> np.ndarray:
     if mask is None:
-        y = ycc[..., 0]
-        mask = ((y > 25) & (y < 250)).astype(np.uint8)
+        ycc = np.ascontiguousarray(ycc)
+        mask = cv2.inRange(ycc, (26, 0, 0), (249, 255, 255))   # 25 < Y < 250
     return cv2.calcHist([ycc], [1, 2], mask, [bins, bins], [0, 256, 0, 256])
 
 
@@ -212,10 +230,10 @@ class SkinModel:
     # -- adaptation ---------------------------------------------------------------------------------------------
     def learn_person(self, ycc: np.ndarray, mask: np.ndarray, weight: float | None = None) -> bool:
         """Update the person histogram from skin pixels ``mask`` (non-zero) of a shifted-YCrCb image."""
-        m = (mask > 0).astype(np.uint8)
-        y = ycc[..., 0]
-        m &= ((y > 30) & (y < 245)).astype(np.uint8)
-        if int(m.sum()) < 30:
+        mask = np.asarray(mask)
+        mk = mask if mask.dtype == np.uint8 else (mask > 0).astype(np.uint8)
+        m = cv2.bitwise_and(cv2.compare(mk, 0, cv2.CMP_GT), cv2.inRange(ycc, (31, 0, 0), (244, 255, 255)))
+        if cv2.countNonZero(m) < 30:   # (m: 0/255, 255 where mask > 0 and 30 < Y < 245)
             return False
         h = chroma_hist(ycc, m)
         h = cv2.GaussianBlur(h, self._blur, 1.2)
@@ -254,6 +272,5 @@ class SkinModel:
             ycc = shifted_ycc(bgr)
         table = self.posterior_table(ycc)
         p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
-        y = ycc[..., 0]
-        p[(y < 25) | (y > 252)] = 0  # no chroma in black or blown-out pixels
-        return p
+        # no chroma in black or blown-out pixels (Y < 25 or Y > 252)
+        return cv2.bitwise_and(p, cv2.inRange(ycc, (25, 0, 0), (252, 255, 255)))

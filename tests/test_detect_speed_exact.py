@@ -1,0 +1,176 @@
+"""The detector's speed shortcuts give exactly what the plain code gives (untimed: behaviour only). Each reference
+below is the plain version the shortcut replaced, run on the shared photos."""
+
+import glob
+import os
+
+import cv2
+import numpy as np
+import pytest
+
+from blender_handar.perception import detector as D
+from blender_handar.perception import skin as S
+
+
+def _photos(root, n=6):
+    paths = sorted(glob.glob(os.path.join(str(root), "tests", "data", "real_hands", "images", "*.jpg")))
+    assert paths
+    return [cv2.imread(p) for p in paths[:: max(1, len(paths) // n)][:n]]
+
+
+@pytest.fixture(scope="module")
+def photos(root):
+    return [cv2.resize(im, (640, 480), interpolation=cv2.INTER_AREA) for im in _photos(root)]
+
+
+def test_third_size_reduction_is_the_bilinear_one(root):
+    d = D.HandDetector()
+    for im in _photos(root, 4):
+        for w, h in ((640, 480), (700, 500), (767, 577), (514, 300)):
+            img = cv2.resize(im, (w, h))
+            k = d._factor(w)
+            assert k == 3
+            sw, sh = w // k, h // k
+            ref = cv2.resize(img[: sh * k, : sw * k], (sw, sh), interpolation=cv2.INTER_LINEAR)
+            _, small, s = d._prepare(img)
+            assert s == 1.0 / 3 and small.shape == ref.shape and np.array_equal(small, ref)
+
+
+def _grey_shift_ref(ycc):
+    sub = ycc[::4, ::4].reshape(-1, 3)
+    y = sub[:, 0]
+    keep = (y > 40) & (y < 245)
+    if keep.sum() < 16:
+        return 0.0, 0.0
+    cr = float(np.median(sub[keep, 1])) - 128.0
+    cb = float(np.median(sub[keep, 2])) - 128.0
+    return float(np.clip(cr, -S.MAX_SHIFT, S.MAX_SHIFT)), float(np.clip(cb, -S.MAX_SHIFT, S.MAX_SHIFT))
+
+
+def test_histogram_medians_equal_np_median(photos):
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 16, 17, 1000):
+        v = rng.integers(0, 256, n).astype(np.uint8)
+        assert D._median_u8(v.reshape(1, -1)) == float(np.median(v))
+        assert S._median_hist(np.bincount(v, minlength=256)) == float(np.median(v))
+    for im in photos:
+        g = cv2.cvtColor(im, cv2.COLOR_BGR2GRAY)
+        assert D._median_u8(g[::4, ::4]) == float(np.median(g[::4, ::4]))
+        for img in (im, (im * 0.4).astype(np.uint8), cv2.add(im, 90), np.zeros_like(im)):
+            ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
+            assert S.grey_shift(ycc) == _grey_shift_ref(ycc)
+
+
+def _probability_ref(model, ycc):
+    table = model.posterior_table(ycc)
+    p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
+    y = ycc[..., 0]
+    p[(y < 25) | (y > 252)] = 0
+    return p
+
+
+def _chroma_hist_ref(ycc, mask=None):
+    if mask is None:
+        y = ycc[..., 0]
+        mask = ((y > 25) & (y < 250)).astype(np.uint8)
+    return cv2.calcHist([ycc], [1, 2], mask, [S.BINS, S.BINS], [0, 256, 0, 256])
+
+
+def test_skin_probability_and_learning_unchanged(photos):
+    model = S.SkinModel()
+    for im in photos:
+        ycc = S.shifted_ycc(cv2.resize(im, (213, 160)))
+        assert np.array_equal(model.probability(None, ycc), _probability_ref(model, ycc))
+        assert np.array_equal(S.chroma_hist(ycc[::2, ::2]), _chroma_hist_ref(ycc[::2, ::2]))
+        disc = np.zeros(ycc.shape[:2], np.uint8)
+        cv2.circle(disc, (100, 80), 40, 255, -1)
+        # the plain update: 0/1 mask of mask > 0 and 30 < Y < 245, its chroma histogram blurred and normalised
+        m = (disc > 0).astype(np.uint8)
+        y = ycc[..., 0]
+        m &= ((y > 30) & (y < 245)).astype(np.uint8)
+        h = cv2.GaussianBlur(_chroma_hist_ref(ycc, m), (5, 5), 1.2)
+        h /= max(float(h.sum()), 1e-9)
+        ref = h if model.person is None else 0.7 * model.person + 0.3 * h
+        assert model.learn_person(ycc, disc.astype(bool), weight=0.3)
+        assert np.array_equal(model.person, ref)
+
+
+def _mask_from_prob_ref(det, p, threshold):
+    p = cv2.GaussianBlur(p, (3, 3), 0)
+    low = (p >= int(threshold * det.low_ratio)).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+    low = cv2.morphologyEx(low, cv2.MORPH_OPEN, k)
+    low = cv2.morphologyEx(low, cv2.MORPH_CLOSE, k)
+    n, lab = cv2.connectedComponents(low, connectivity=8)
+    if n <= 1:
+        return low
+    strong = np.zeros(n, bool)
+    strong[lab[p >= threshold]] = True
+    strong[0] = False
+    return strong[lab].astype(np.uint8)
+
+
+def _cut_bridges_ref(m01, width, min_piece, min_relative):
+    if width <= 7:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
+        solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
+    else:
+        r = 0.5 * width
+        dt = cv2.distanceTransform(cv2.copyMakeBorder(m01, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2,
+                                   3)[1:-1, 1:-1]
+        core = (dt > r).astype(np.uint8)
+        if not core.any():
+            return m01
+        solid = m01 & (cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= 2 * r).astype(np.uint8)
+    thin = m01 & (1 - solid)
+    if not thin.any():
+        return m01
+    n_p, plab, pst, _ = cv2.connectedComponentsWithStats(solid, connectivity=8)
+    if n_p <= 2:
+        return m01
+    big = np.zeros(n_p, bool)
+    areas = pst[1:, cv2.CC_STAT_AREA]
+    big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
+    if int(big.sum()) < 2:
+        return m01
+    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
+    pl = np.where(big[plab], plab, 0).astype(np.float32)
+    k3 = np.ones((3, 3), np.uint8)
+    hi = cv2.dilate(pl, k3)
+    lo = cv2.erode(np.where(pl > 0, pl, np.float32(1e9)), k3)
+    sel = (tlab > 0) & (hi > 0)
+    if not sel.any():
+        return m01
+    t = tlab[sel]
+    tmax = np.zeros(n_t, np.float32)
+    tmin = np.full(n_t, np.float32(1e9))
+    np.maximum.at(tmax, t, hi[sel])
+    np.minimum.at(tmin, t, lo[sel])
+    bridge = (tmax > 0) & (tmin < tmax)
+    if not bridge.any():
+        return m01
+    out = m01.copy()
+    out[bridge[tlab]] = 0
+    return out
+
+
+def test_masks_and_bridge_cuts_unchanged(photos):
+    det = D.HandDetector(adapt=False, use_faces=False)
+    cut = 0
+    for im in photos:
+        p, small, s, faces = det.probability(im)
+        for thr in (60, 36, 20):
+            m = det._mask_from_prob(p, thr)
+            assert np.array_equal(m, _mask_from_prob_ref(det, p, thr))
+            # two pieces joined by a strand: the strand is cut by both
+            m2 = m.copy()
+            m2[20:60, 10:40] = 1
+            m2[20:60, 70:100] = 1
+            m2[38:41, 40:70] = 1
+            for width, piece, rel in ((5, 12, 0.12), (9, 24, 0.2), (13, 24, 0.2)):
+                for mm in (m, m2):
+                    ref = _cut_bridges_ref(mm, width, piece, rel)
+                    got = D.cut_bridges(mm, width, piece, rel)
+                    assert np.array_equal(got, ref)
+                    cut += int(not np.array_equal(ref, mm))
+    assert cut, "some masks had bridges to cut"
