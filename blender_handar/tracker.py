@@ -28,6 +28,7 @@ from .filters import PoseFilter, PoseFilterParams, PostureHysteresis
 from .pose import orient_normal, palm_frame, ray_plane, unrectify_points, vnorm
 from .perception.detector import SMALLER_THAN_FIRST
 from .depthseg import DepthSegmenter, OutlineHand, outline_hands  # noqa: F401  (OutlineHand, outline_hands re-exported)
+from .perception.features import cc_stats
 from .stereo import StereoRig, StereoSettings, associate, median, stereo_hand
 
 
@@ -67,6 +68,7 @@ class TrackerSettings:
     depth_factor: int = 4            # depth segmentation works at 1/4 resolution (160x120 for 640x480)
     depth_interval: int = 3          # tracking: the depth map (SGBM) is recomputed every this many pairs while
     #                                  hands are tracked (every pair when none are, or in independent mode)
+    split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
     #                                  by distance transform: all that association and the dense stereo need;
     #                                  fingertips take their depth from the dense outline samples) or "full" (the
@@ -270,6 +272,8 @@ class Tracker:
                 if ms is not None:
                     t_f = time.perf_counter()
                     k = self.segmenter.work_scale
+                    if self.settings.split_touching:
+                        ms = (self._split_touching(ms[0]), ms[1])
                     hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(ms[0]) or []]
                     self._mask_left = None if self.independent else (ms[0], k, None)
                     hl += self._rescue_anchor(self.detectors[0], hl, k)
@@ -334,6 +338,28 @@ class Tracker:
             timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
                             "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
             return FrameResult(frame=int(frame), time=float(t), hands=hands, timings=timings)
+
+    def _split_touching(self, mask):
+        """The left depth mask with touching hands cut apart: while two or more tracks are live but the mask
+        holds fewer hand-sized blobs, the detector's finger-bridge cut (a part thinner than a finger that joins two
+        solid hand-sized pieces: the pointer's fingers on the anchor's thumb, at the same depth, so the depth split
+        leaves them joined) runs on it, as it does on single images. Otherwise the mask is returned as it is (the
+        cut costs ~0.3 ms a pair; the blob count ~0.03)."""
+        import cv2
+
+        live = sum(1 for tr in self.tracks if tr.last_seen is not None and self._now - tr.last_seen <= self.settings.hold_s)
+        if live < 2:
+            return mask
+        det = self.detectors[0]
+        if not hasattr(det, "_cut_finger_bridges"):
+            return mask
+        m01 = (np.asarray(mask) > 0).view(np.uint8)
+        _, _, st, _ = cc_stats(m01)
+        min_area = max(12.0, float(det.min_area_frac) * m01.size)
+        if int(np.count_nonzero(st[1:, cv2.CC_STAT_AREA] >= 4 * min_area)) >= live:
+            return mask
+        cut = det._cut_finger_bridges(m01)
+        return mask if cut is m01 else cut * np.uint8(255)
 
     def _debug_record(self, depth_masks, hl, hr) -> dict:
         """What perception saw in this pair, in input-image pixels (for :func:`overlay.draw_tracking_debug`):
