@@ -43,26 +43,32 @@ RELEARN_Y = 5     # luminance bits dropped for the re-learnt (Y, Cr, Cb) histogr
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
 
 
-def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12, min_relative: float = 0.12) -> np.ndarray:
+def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12, min_relative: float = 0.12,
+                dt_padded: np.ndarray | None = None) -> np.ndarray:
     """Remove thin skin-coloured strands (a stick, a cable, a line in the picture) that join two solid pieces, so
     that a hand is not merged with the other hand or with the room through them. Solid pieces = what survives an
     opening by a ``width`` disc (restored to their outline); thin parts touching a single piece (fingers) stay,
     thin parts touching two or more pieces of at least ``min_piece`` pixels and ``min_relative`` of the largest piece
-    are removed (a fingertip beyond a thin, badly lit finger joint is a small piece: that finger stays)."""
+    are removed (a fingertip beyond a thin, badly lit finger joint is a small piece: that finger stays).
+    ``dt_padded``: the caller's distance transform of ``m01`` padded by one background pixel (the same the wide
+    disc's opening computes), when it has it."""
     if width <= 7:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
         solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
     else:  # a wide disc: opening by distance transforms (cost independent of the width)
         r = 0.5 * width
-        dt = cv2.distanceTransform(cv2.copyMakeBorder(m01, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2,
-                                   3)[1:-1, 1:-1]
-        core = (dt > r).astype(np.uint8)
+        if dt_padded is None:
+            dt_padded = cv2.distanceTransform(cv2.copyMakeBorder(m01, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
+                                              cv2.DIST_L2, 3)
+        core = (dt_padded[1:-1, 1:-1] > r).astype(np.uint8)
         if not core.any():
             return m01
         near = cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= 2 * r  # opening + the dilation back: 2 r
         solid = m01 & near.astype(np.uint8)
     thin = m01 & (1 - solid)
     if not thin.any():
+        return m01
+    if width > 7 and _cc(solid)[0] <= 2:   # (one blob's pieces: mostly one, found without the statistics)
         return m01
     n_p, plab, pst, _ = cc_stats(solid)
     if n_p <= 2:
@@ -288,13 +294,14 @@ class HandDetector:
             x, y, w, h, a = st[j]
             if a < 4 * min_area:
                 break
-            crop = (lab[y:y + h, x:x + w] == j).astype(np.uint8)
-            r = cv2.minMaxLoc(cv2.distanceTransform(cv2.copyMakeBorder(crop, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
-                                                   cv2.DIST_L2, 3))[1]
+            crop = (lab[y:y + h, x:x + w] == j).view(np.uint8)
+            dtp = cv2.distanceTransform(cv2.copyMakeBorder(crop, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
+                                        cv2.DIST_L2, 3)
+            r = cv2.minMaxLoc(dtp)[1]
             k = int(round(self.finger_bridge * r)) | 1
             if k <= self.bridge_width:
                 continue
-            cut = cut_bridges(crop, k, int(2 * min_area), 0.2)
+            cut = cut_bridges(crop, k, int(2 * min_area), 0.2, dt_padded=dtp)
             if cut is crop:
                 continue
             if out is None:
@@ -335,8 +342,9 @@ class HandDetector:
         gx, gy = int(0.3 * w) + 2, int(0.3 * h) + 2
         x0, y0, x1, y1 = max(0, x - gx), max(0, y - gy), min(W, x + w + gx), min(H, y + h + gy)
         win = lab[y0:y1, x0:x1]
-        wj = win == j
-        other = int(np.count_nonzero(m01[y0:y1, x0:x1])) - int(np.count_nonzero(wj))
+        sel = (win == j).view(np.uint8)
+        n_j = cv2.countNonZero(sel) if sel.size else 0
+        other = (int(cv2.countNonZero(m01[y0:y1, x0:x1])) if sel.size else 0) - n_j
         out = {"frag": other / max(1.0, hand.area)}
         g = self._gray
         if g is not None:
@@ -345,10 +353,9 @@ class HandDetector:
             med = self._gray_med
             out["dark_above"] = np.count_nonzero(band < 0.45 * med) / band.size if band.size else 0.0
             # shading spread inside the blob: skin is shaded and textured, paint, paper and walls are flat
-            sel = wj.view(np.uint8)
-            hist = cv2.calcHist([np.ascontiguousarray(g[y0:y1, x0:x1])], [0], sel, [256], [0, 256]).ravel()
-            n = float(hist.sum())
+            n = float(n_j)   # (the pixels the histogram below counts)
             if n > 20:  # 10th-90th percentile from the blob's grey-level histogram
+                hist = cv2.calcHist([g[y0:y1, x0:x1]], [0], sel, [256], [0, 256]).ravel()
                 c = np.cumsum(hist)
                 out["shade"] = float(np.searchsorted(c, 0.9 * n) - np.searchsorted(c, 0.1 * n))
         return out

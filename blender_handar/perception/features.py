@@ -206,6 +206,17 @@ def _circular_runs(on: np.ndarray) -> list:
     return [((a + k) % n, b - a) for a, b in _runs(rot)]
 
 
+def _nz(a: np.ndarray):
+    """``a.nonzero()`` of a 2-D 0/1 uint8 or bool array: (rows, columns) as intp, in the same (row-major) order,
+    from ``cv2.findNonZero`` (~1.5x cheaper)."""
+    p = cv2.findNonZero(a.view(np.uint8))
+    if p is None:
+        e = np.zeros(0, np.intp)
+        return e, e.copy()
+    p = p.reshape(-1, 2)
+    return p[:, 1].astype(np.intp), p[:, 0].astype(np.intp)
+
+
 def cc_stats(m: np.ndarray, connectivity: int = 8):
     """``cv2.connectedComponentsWithStats(m, connectivity=...)`` with uint16 labels when they fit (fewer pixels
     than 65536, so fewer labels): OpenCV's int32-label path with statistics is the slow one (8-connected ~30-40 %
@@ -498,7 +509,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     n, lab, st, cen = cc_stats(res)
     if n < 2:
         return None
-    ys, xs = res.nonzero()
+    ys, xs = _nz(res)
     length = np.zeros(n)
     np.maximum.at(length, lab[ys, xs], d_core[ys, xs] - ko)
     length[st[:, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r] = 0
@@ -520,7 +531,7 @@ def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     labelling and the pixel coordinates, (k, labels, stats, ys, xs), for the caller to reuse."""
     res = resb.view(np.uint8)
     k, lab, st, _ = cc_stats(res)
-    ys, xs = res.nonzero()
+    ys, xs = _nz(res)
     if keep is not None:
         keep.append((k, lab, st, ys, xs))
     if k < 3:
@@ -702,7 +713,8 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     ko = max(1, int(round(OPEN_R * r)))
     # (opening by distance transforms: erode = farther than ko from the background, the image border not
     # counting as background; dilate back = within ko of the eroded set; ~3x cheaper than morphologyEx)
-    if pieces is None and not (m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()):
+    bx_, by_, bw_, bh_ = cv2.boundingRect(m)   # (the hand touches the frame when its box does)
+    if pieces is None and not (bx_ == 0 or by_ == 0 or bx_ + bw_ == W or by_ + bh_ == H):
         dt_in = dt   # the hand does not touch the frame: both borders are background alike
     else:
         dt_in = cv2.distanceTransform(cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_REPLICATE), cv2.DIST_L2,
@@ -754,7 +766,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         # (the forearm cut removed no residual pixel: res == resb, whose labelling the wrist look made)
         k, lab4, st4, ys, xs = wff[0]
     else:
-        ys, xs = res.nonzero()
+        ys, xs = _nz(res)
         k = lab4 = st4 = None
     if len(ys):
         if lab4 is None:
@@ -846,7 +858,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
         bsel = bodyb & handside & (along <= -b0)
         if not bsel.any():
             break
-        by, bx = bsel.nonzero()
+        by, bx = _nz(bsel)
         bp = -along[by, bx]   # towards the fingers
         reach = float(bp.max())
         far_tip = max((f_["dtip"] for f_ in fingers), default=0.0)
