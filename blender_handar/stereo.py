@@ -391,7 +391,8 @@ def _gray(img):
 
 
 def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: float, s: float, win: int,
-               left_polygon=None, erode_px: int = 1, prior=None, only=None, band: int = 0):
+               left_polygon=None, erode_px: int = 1, prior=None, only=None, band: int = 0,
+               compact: bool = False):
     """ZNCC plane sweep between the rectified left region ``box`` = (x0, y0, x1, y1) (full-res rectified pixels)
     and the right view, for disparities d_lo..d_hi, at scale ``s`` (both views resized alike) with a ``win``
     square window. Only these regions are resampled. Returns a dict of grids over the valid window centres:
@@ -404,7 +405,9 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     (an affine map, since a plane's disparity is affine in a rectified pair) and d_lo..d_hi is the search around
     it: a tilted hand then needs a few disparities, not its whole depth range. With ``left_polygon`` and
     ``only=True``, ``band`` > 0: the correlation is evaluated on the polygon's outline band (``band`` pixels wide
-    at the working scale) only; elsewhere ``peak`` is -1 and ``inner`` False."""
+    at the working scale) only; elsewhere ``peak`` is -1 and ``inner`` False. With ``compact`` as well: only the
+    band's centres are returned, as flat arrays in raster order (``x, y, d, peak, inner, texture, support``, their
+    grid indices ``iy, ix`` and the grid ``shape``; ``compact`` True): the full grids' entries there, bit for bit."""
     win = int(win) | 1
     half = win // 2
     x0, y0, x1, y1 = box
@@ -514,30 +517,76 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         w = m.astype(np.float32)
         inside = m[half:-half, half:-half] > 0
         Lw = Lc * w
+
+        def box_full(a, ddepth=-1):  # window sums at every pixel (the 'valid' centres are [half:-half, half:-half])
+            return cv2.boxFilter(a, ddepth, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)
+
         # the window sums (box filters are per channel: the three 2D ones in one call; one buffer for the products)
-        S3 = box_sum(np.dstack([w, Lw, Lw * Lc]))
-        Nw, SL, SLL = S3[..., 0:1], S3[..., 1], S3[..., 2]
+        S3f = box_full(np.dstack([w, Lw, Lw * Lc]))
+        Wc = c1 - c0
         if u8:
+            # per-shift planes stacked along the rows, (nk * hL, Wc): plane j holds the right view's pixels for
+            # shift j (a strided view: Vt[j, y, c] = Rg[y, c0 + smin + c + j]); a valid centre's window lies inside
+            # its own plane, so one 2D box filter gives every plane's window sums, and the products' inner loops
+            # run along the rows instead of over the nk shifts (~5x faster than the (hL, Wc, nk) layout)
             Rv8 = Rg8[:, c0 + smin:]
-            V8 = np.lib.stride_tricks.as_strided(Rv8, shape=(hL, c1 - c0, nk), strides=(
-                Rv8.strides[0], Rv8.strides[1], Rv8.strides[1]), writeable=False)
-
-            def box_sum32(a):  # integer window sums (int32 inside OpenCV) as float32
-                return cv2.boxFilter(a, cv2.CV_32F, ksz, normalize=False,
-                                     borderType=cv2.BORDER_CONSTANT)[half:-half, half:-half]
-
-            WV8 = np.multiply(m[..., None], V8)                       # uint8: m is 0/1
-            SR = box_sum32(WV8)
-            P16 = WV8.astype(np.uint16)
-            SRR = box_sum32(np.multiply(P16, V8, out=P16))
+            Vt = np.lib.stride_tricks.as_strided(Rv8, shape=(nk, hL, Wc), strides=(
+                Rv8.strides[1], Rv8.strides[0], Rv8.strides[1]), writeable=False)
+            # the right view's squares once per pixel (uint16): m V V = m (V V) for a 0/1 m, the same integers
+            R2 = np.multiply(Rv8[:, :Wc + nk - 1], Rv8[:, :Wc + nk - 1], dtype=np.uint16)
+            V2t = np.lib.stride_tricks.as_strided(R2, shape=(nk, hL, Wc), strides=(
+                R2.strides[1], R2.strides[0], R2.strides[1]), writeable=False)
+            # integer window sums (int32 inside OpenCV) as float32, (nk, hL * Wc)
+            SRf = box_full(np.multiply(m, Vt).reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)  # uint8: m is 0/1
+            P16 = np.multiply(m, V2t)                                                            # uint16
+            SRRf = box_full(P16.reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)
             Lw16 = np.multiply(Lg8[:, c0:c1], m, dtype=np.uint16)
-            SLR = box_sum32(np.multiply(Lw16[..., None], V8, out=P16))
-        else:
-            WV = np.empty((hL, c1 - c0, nk), np.float32)
-            np.multiply(w[..., None], V, out=WV)
-            SR = box_sum(WV)
-            SRR = box_sum(np.multiply(WV, V, out=WV))
-            SLR = box_sum(np.multiply(Lw[..., None], V, out=WV))
+            SLRf = box_full(np.multiply(Lw16, Vt, out=P16).reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)
+        else:  # float views: the (hL, Wc, nk) volumes as they were (float sums depend on the summation order)
+            WV = np.multiply(w[..., None], V)
+            SRf = box_full(WV)
+            SRRf = box_full(np.multiply(WV, V, out=WV))
+            SLRf = box_full(np.multiply(Lw[..., None], V, out=WV))
+            SRf, SRRf, SLRf = (a.reshape(-1, nk).T for a in (SRf, SRRf, SLRf))  # (nk, hL * Wc) views
+        if compact and only is True and band > 0:
+            # the outline band's centres only, as flat arrays in raster order (the grids' entries there, the same
+            # numbers: every step below is elementwise); the window sums read at those centres from the unsliced
+            # box filters; shifts along the first axis
+            kk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
+            sel = inside & (cv2.erode(inside.astype(np.uint8), kk, borderValue=0) == 0)
+            iy, ix = sel.nonzero()
+            fl = (iy + half) * Wc + (ix + half)
+            S3s = S3f.reshape(-1, 3)[fl]
+            Nws = np.maximum(S3s[:, 0], 1.0)      # (n,)
+            SLs = S3s[:, 1]
+            varLs = np.maximum(S3s[:, 2] - SLs * SLs / Nws, 0.0)
+            SRs = SRf[:, fl]                       # (nk, n)
+            varRs = np.maximum(SRRf[:, fl] - SRs * SRs / Nws, 0.0)
+            zs = (SLRf[:, fl] - SLs * SRs / Nws) / np.sqrt(varLs * varRs + 1e-3)
+            bs = zs.argmax(axis=0)
+            r_ = np.arange(len(bs))
+            peak = zs[bs, r_]
+            zm = zs[np.clip(bs - 1, 0, nk - 1), r_]
+            zp = zs[np.clip(bs + 1, 0, nk - 1), r_]
+            inner = (bs > 0) & (bs < nk - 1)
+            den = zm - 2 * peak + zp
+            ok = inner & (den < -1e-9)
+            delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
+            m_sub = bs + np.clip(delta, -0.5, 0.5)
+            cl = (c0 + half + ix).astype(np.float64)
+            rows = (half + iy).astype(np.float64)
+            xl = lx0 + (cl + 0.5) / sx_l - 0.5
+            xr = rxa + (cl + smin + m_sub + 0.5) / sx_r - 0.5
+            yl = ly0 + (rows + 0.5) / s - 0.5
+            d_out = xl - xr
+            if prior is not None:
+                d_out = d_out + prior[0] * xr + prior[1] * yl + prior[2]
+            return {"compact": True, "x": xl, "y": yl, "d": d_out, "peak": peak, "inner": inner,
+                    "texture": np.sqrt(varLs / Nws), "s": s, "support": Nws / float(win * win), "iy": iy, "ix": ix,
+                    "shape": sel.shape}
+        SR, SRR, SLR = (a.reshape(nk, hL, Wc)[:, half:-half, half:-half].transpose(1, 2, 0)
+                        for a in (SRf, SRRf, SLRf))
+        Nw, SL, SLL = S3f[half:-half, half:-half, 0:1], S3f[half:-half, half:-half, 1], S3f[half:-half, half:-half, 2]
         Nw = np.maximum(Nw, 1.0)
         N = Nw[..., 0]
     varL = np.maximum(SLL - SL * SL / N, 0.0)
@@ -634,19 +683,22 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
     band = max(1, int(settings.outline_band))
     g = zncc_sweep(rig, left_img, right_img, (x0, y0, x1, y1), lo, hi, s, settings.dense_window, left_polygon=cnt,
                    erode_px=settings.outline_erode_px, prior=prior, only=True if disc is None else None,
-                   band=band)
+                   band=band, compact=disc is None)
     if g is None:
         return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     gx, gy = g["x"], g["y"]
-    inside = g["inside"].astype(np.uint8)
-    band = max(1, int(settings.outline_band))
-    if g.get("band") is not None:  # the sweep's own outline band (the same erosion)
-        ring = g["band"]
+    if g.get("compact"):  # the band's centres only (raster order: the same samples, in the same order)
+        good = g["inner"] & (g["peak"] >= settings.dense_min_zncc) & \
+            (g["texture"] >= settings.dense_min_texture) & (g["support"] >= 0.3)
     else:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
-        ring = inside & (1 - cv2.erode(inside, k, borderValue=0))
-    good = (ring > 0) & g["inner"] & (g["peak"] >= settings.dense_min_zncc) & \
-        (g["texture"] >= settings.dense_min_texture) & (g["support"] >= 0.3)
+        inside = g["inside"].astype(np.uint8)
+        if g.get("band") is not None:  # the sweep's own outline band (the same erosion)
+            ring = g["band"]
+        else:
+            k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
+            ring = inside & (1 - cv2.erode(inside, k, borderValue=0))
+        good = (ring > 0) & g["inner"] & (g["peak"] >= settings.dense_min_zncc) & \
+            (g["texture"] >= settings.dense_min_texture) & (g["support"] >= 0.3)
     if center is not None and settings.outline_max_r:
         good &= (gx - center[0]) ** 2 + (gy - center[1]) ** 2 <= (settings.outline_max_r * radius) ** 2
     if center is not None and direction is not None and settings.outline_min_along is not None:
@@ -677,13 +729,33 @@ def _rng():
     return g
 
 
+try:  # numpy's own LAPACK gufuncs behind np.linalg.solve / det, called without their argument checks (float64
+    # arrays only; the same routines, bit for bit; ~5-8 us less a call)
+    from numpy.linalg import _umath_linalg as _ul
+    from numpy.linalg.linalg import _raise_linalgerror_singular, get_linalg_error_extobj
+
+    _LINALG_EXT = get_linalg_error_extobj(_raise_linalgerror_singular)
+
+    def _solve(a, b):  # np.linalg.solve(a, b) for stacked (k, 3, 3) a and (k, 3, 1) b
+        return _ul.solve(a, b, signature="dd->d", extobj=_LINALG_EXT)
+
+    def _solve1(a, b):  # np.linalg.solve(a, b) for a (3, 3) a and a (3,) b
+        return _ul.solve1(a, b, signature="dd->d", extobj=_LINALG_EXT)
+
+    def _det(a):
+        return _ul.det(a, signature="d->d")
+except Exception:  # pragma: no cover - another numpy
+    _solve = _solve1 = np.linalg.solve
+    _det = np.linalg.det
+
+
 def _lsq3(A, b, w=None):
     """(Weighted) least squares for 3 unknowns by the normal equations (A is centred: well conditioned); ~3x
     cheaper than np.linalg.lstsq on a few hundred rows."""
     Aw = A if w is None else A * w[:, None]
     M = Aw.T @ A
     try:
-        return np.linalg.solve(M, Aw.T @ b)
+        return _solve1(M, Aw.T @ b)
     except np.linalg.LinAlgError:
         return np.linalg.lstsq(A if w is None else A * np.sqrt(w)[:, None],
                                b if w is None else b * np.sqrt(w), rcond=None)[0]
@@ -692,7 +764,8 @@ def _lsq3(A, b, w=None):
 def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=None, irls: float = 0.0):
     """RANSAC fit of d = a*u + b*v + c (a plane in space is exactly an affine disparity in a rectified pair).
     ``irls`` > 0: a final Tukey-weighted refinement over all samples with the scale ``irls * threshold_px``.
-    Returns ((a, b, c), inlier mask) or None."""
+    Returns ((a, b, c), inlier mask) or None. (All hypotheses are solved and scored at once; residuals in place,
+    counts as int32 sums: the same numbers as the plain version, see tests/test_tracking_speed_exact.py.)"""
     p = np.asarray(samples, np.float64).reshape(-1, 3)
     n = len(p)
     if n < 3:
@@ -701,22 +774,35 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
         rng = _rng()
     u0, v0 = p[:, 0].mean(), p[:, 1].mean()  # centred for conditioning
     A = np.column_stack([p[:, 0] - u0, p[:, 1] - v0, np.ones(n)])
+    z = p[:, 2]
     idx = np.argsort(rng.random((iterations, n)), axis=1)[:, :3] if n < 64 else rng.integers(0, n, (iterations, 3))
     M = A[idx]  # (it, 3, 3)
-    ok = np.abs(np.linalg.det(M)) > 1e-9
-    if not np.any(ok):
+    ok = np.abs(_det(M)) > 1e-9
+    if not ok.any():
         return None
-    coefs = np.linalg.solve(M[ok], p[idx[ok], 2][..., None])[..., 0]  # (k, 3)
-    score = np.arange(n) if n <= 400 else rng.choice(n, 400, replace=False)  # hypotheses scored on a subset
-    res = np.abs(A[score] @ coefs.T - p[score, 2:3])  # (m, k)
-    counts = (res < threshold_px).sum(axis=0)
-    inl = np.abs(A @ coefs[int(np.argmax(counts))] - p[:, 2]) < threshold_px
-    if inl.sum() < 3:
+    if ok.all():
+        coefs = _solve(M, z[idx][..., None])[..., 0]  # (k, 3)
+    else:
+        coefs = _solve(M[ok], z[idx[ok]][..., None])[..., 0]
+    if n <= 400:  # hypotheses scored on all samples, or on a subset of 400
+        res = A @ coefs.T  # (m, k)
+        res -= z[:, None]
+    else:
+        score = rng.choice(n, 400, replace=False)
+        res = A[score] @ coefs.T
+        res -= z[score, None]
+    counts = np.add.reduce((np.abs(res, out=res) < threshold_px).view(np.uint8), axis=0, dtype=np.int32)
+    r = A @ coefs[int(counts.argmax())]
+    r -= z
+    inl = np.abs(r, out=r) < threshold_px
+    if np.count_nonzero(inl) < 3:
         return None
     for _ in range(2):
-        coef = _lsq3(A[inl], p[inl, 2])
-        new = np.abs(A @ coef - p[:, 2]) < threshold_px
-        if new.sum() < 3:
+        coef = _lsq3(A[inl], z[inl])
+        r = A @ coef
+        r -= z
+        new = np.abs(r, out=r) < threshold_px
+        if np.count_nonzero(new) < 3:
             break
         inl = new
     if irls > 0:
@@ -725,13 +811,15 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
         # smoothly with the residual make the plane a continuous function of the samples
         cw = irls * threshold_px
         for _ in range(3):
-            r = np.abs(A @ coef - p[:, 2]) / cw
+            r = np.abs(A @ coef - z) / cw
             w = np.where(r < 1.0, (1.0 - r * r) ** 2, 0.0)
             if np.count_nonzero(w) < 3:
                 break
-            coef = _lsq3(A, p[:, 2], w)
-        new = np.abs(A @ coef - p[:, 2]) < threshold_px
-        if new.sum() >= 3:
+            coef = _lsq3(A, z, w)
+        r = A @ coef
+        r -= z
+        new = np.abs(r, out=r) < threshold_px
+        if np.count_nonzero(new) >= 3:
             inl = new
     a, b, c = coef
     return np.array([a, b, c - a * u0 - b * v0]), inl
