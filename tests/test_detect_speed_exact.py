@@ -174,3 +174,65 @@ def test_masks_and_bridge_cuts_unchanged(photos):
                     assert np.array_equal(got, ref)
                     cut += int(not np.array_equal(ref, mm))
     assert cut, "some masks had bridges to cut"
+
+
+def _relearn_ref(ycc, seed, passes, sh=D.RELEARN_Y):
+    ny = 256 >> sh
+    idx = ((ycc[..., 0] >> sh).astype(np.int32) << 10) | ((ycc[..., 1] >> 3).astype(np.int32) << 5) | \
+        (ycc[..., 2] >> 3).astype(np.int32)
+    k3 = np.ones((3, 3), np.uint8)
+    y = ycc[..., 0]
+    valid = (y > 20) & (y < 250)
+    m = seed
+    for _ in range(passes):
+        core = cv2.erode(m, k3)
+        if int(core.sum()) < 20:
+            core = m
+        away = cv2.dilate(m, np.ones((7, 7), np.uint8)) == 0
+        f = np.bincount(idx[(core > 0) & valid], minlength=ny * 1024).astype(np.float32)
+        b = np.bincount(idx[away & valid], minlength=ny * 1024).astype(np.float32)
+        q = (f + 0.5) / (f + b + 1.0)
+        pq = cv2.GaussianBlur((q * 255).astype(np.uint8)[idx], (5, 5), 0)
+        nm = cv2.morphologyEx((pq >= 128).astype(np.uint8), cv2.MORPH_OPEN, k3)
+        n, lab = cv2.connectedComponents(nm, connectivity=8)
+        keep = np.zeros(n, bool)
+        keep[lab[(m > 0) & (nm > 0)]] = True
+        keep[0] = False
+        m = keep[lab].astype(np.uint8)
+        if not m.any():
+            break
+    return m
+
+
+def test_relearning_and_context_unchanged(photos):
+    det = D.HandDetector(adapt=False, use_faces=False)
+    n = 0
+    for im in photos:
+        hands = det.detect(im)
+        lab = det._last_lab
+        seed = np.zeros(lab.shape, np.uint8)
+        for hd in hands:
+            seed[lab == hd.details["blob"]] = 1
+        for passes in (1, 2):
+            assert np.array_equal(det._relearn(det._ycc, seed, passes), _relearn_ref(det._ycc, seed, passes))
+        # the context cues of every analysed blob, counted the plain way
+        for hd, _sc, _why in det.last_candidates:
+            j = hd.details["blob"]
+            x, y, w, h = hd.bbox
+            H, W = lab.shape
+            gx, gy = int(0.3 * w) + 2, int(0.3 * h) + 2
+            x0, y0, x1, y1 = max(0, x - gx), max(0, y - gy), min(W, x + w + gx), min(H, y + h + gy)
+            wj = lab[y0:y1, x0:x1] == j
+            m01 = (lab > 0).astype(np.uint8)
+            got = det._context(hd, lab, j, m01)
+            assert got["frag"] == (int(np.count_nonzero(m01[y0:y1, x0:x1])) - int(np.count_nonzero(wj))) / max(1.0, hd.area)
+            hist = cv2.calcHist([np.ascontiguousarray(det._gray[y0:y1, x0:x1])], [0], wj.view(np.uint8), [256],
+                                [0, 256]).ravel()
+            if float(hist.sum()) > 20:
+                c = np.cumsum(hist)
+                nn = float(hist.sum())
+                assert got["shade"] == float(np.searchsorted(c, 0.9 * nn) - np.searchsorted(c, 0.1 * nn))
+            else:
+                assert "shade" not in got
+            n += 1
+    assert n

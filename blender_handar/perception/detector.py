@@ -43,6 +43,9 @@ RELEARN_Y = 5     # luminance bits dropped for the re-learnt (Y, Cr, Cb) histogr
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
 
 
+_WHOLE = np.zeros(0, np.float32)   # (cut_bridges' marker: work on the mask as given, do not crop it again)
+
+
 def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12, min_relative: float = 0.12,
                 dt_padded: np.ndarray | None = None) -> np.ndarray:
     """Remove thin skin-coloured strands (a stick, a cable, a line in the picture) that join two solid pieces, so
@@ -52,6 +55,23 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     are removed (a fingertip beyond a thin, badly lit finger joint is a small piece: that finger stays).
     ``dt_padded``: the caller's distance transform of ``m01`` padded by one background pixel (the same the wide
     disc's opening computes), when it has it."""
+    if width <= 7 and dt_padded is None:
+        # on the box of the mask's pixels with a margin of ``width`` background pixels only: every step below gives
+        # the same values there (the morphology reaches width // 2 per pass and sees background beyond the box
+        # either way; components, pieces and strands are the same) and nothing outside it (``& m01``)
+        H, W = m01.shape[:2]
+        bx, by, bw, bh = cv2.boundingRect(m01)
+        if bw == 0:
+            return m01
+        x0, y0, x1, y1 = max(0, bx - width), max(0, by - width), min(W, bx + bw + width), min(H, by + bh + width)
+        if (x1 - x0) * (y1 - y0) < 0.8 * H * W:
+            sub = np.ascontiguousarray(m01[y0:y1, x0:x1])
+            cut = cut_bridges(sub, width, min_piece, min_relative, dt_padded=_WHOLE)
+            if cut is sub:
+                return m01
+            out = m01.copy()
+            out[y0:y1, x0:x1] = cut
+            return out
     if width <= 7:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
         solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
@@ -82,10 +102,10 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     # which solid pieces each thin part touches: the largest and the smallest piece label in its 3x3 neighbourhood
     # (each piece's label, 0 off the big pieces, and the same with 1e9 there: per-label tables gathered by np.take)
     ids = np.arange(n_p, dtype=np.float32)
-    pl = np.take(np.where(big, ids, np.float32(0)), plab)
+    pl = _per_label(np.where(big, ids, np.float32(0)), plab)
     k3 = np.ones((3, 3), np.uint8)
     hi = cv2.dilate(pl, k3)
-    lo = cv2.erode(np.take(np.where(big, ids, np.float32(1e9)), plab), k3)
+    lo = cv2.erode(_per_label(np.where(big, ids, np.float32(1e9)), plab), k3)
     sel = (tlab > 0) & (hi > 0)
     if not sel.any():
         return m01
@@ -98,7 +118,7 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     if not bridge.any():
         return m01
     out = m01.copy()
-    out[np.take(bridge, tlab)] = 0
+    out[_per_label(bridge, tlab)] = 0
     return out
 
 
@@ -107,6 +127,17 @@ def _cc(m: np.ndarray):
     if m.size < 65536:
         return cv2.connectedComponents(m, connectivity=8, ltype=cv2.CV_16U)
     return cv2.connectedComponents(m, connectivity=8)
+
+
+def _per_label(table: np.ndarray, lab: np.ndarray) -> np.ndarray:
+    """``table[lab]`` (a per-label value gathered into a label image): by ``cv2.LUT`` when there are at most 256
+    labels (~2-3x cheaper than np.take), else np.take. ``table``: uint8 or float32 (bool is returned as bool)."""
+    if len(table) <= 256 and lab.dtype in (np.uint16, np.int32) and table.dtype in (np.uint8, np.float32, np.bool_):
+        full = np.zeros(256, np.uint8 if table.dtype == np.bool_ else table.dtype)
+        full[:len(table)] = table
+        out = cv2.LUT(lab.astype(np.uint8), full)
+        return out.view(np.bool_) if table.dtype == np.bool_ else out
+    return np.take(table, lab)
 
 
 def _median_u8(img: np.ndarray) -> float:
@@ -232,7 +263,7 @@ class HandDetector:
         strong = np.zeros(n, np.uint8)
         strong[lab[p >= threshold]] = 1   # (fancy assignment: no sort needed)
         strong[0] = 0
-        return np.take(strong, lab)
+        return _per_label(strong, lab)
 
     def _candidate_mask(self, p: np.ndarray, faces: list, threshold: int | None = None) -> np.ndarray:
         return self._split_mask(self._mask_from_prob(p, threshold), faces)
@@ -247,17 +278,20 @@ class HandDetector:
         ny = 256 >> sh
         idx = ((ycc[..., 0] >> sh).astype(np.int32) << 10) | ((ycc[..., 1] >> 3).astype(np.int32) << 5) | \
             (ycc[..., 2] >> 3).astype(np.int32)
+        # the (Y >> sh, Cr >> 3, Cb >> 3) histograms by cv2.calcHist over ny x 32 x 32 uniform bins (bin = v >> k
+        # exactly: power-of-two bins of 8-bit values; flattened, bin = the packed index): the same counts as
+        # np.bincount of the packed index, without gathering the pixels first
+        bins, ranges = [ny, 32, 32], [0, 256, 0, 256, 0, 256]
         k3 = np.ones((3, 3), np.uint8)
-        y = ycc[..., 0]
-        valid = (y > 20) & (y < 250)
+        valid = cv2.inRange(ycc, (21, 0, 0), (249, 255, 255))   # 20 < Y < 250
         m = seed
         for _ in range(passes):
             core = cv2.erode(m, k3)
-            if int(core.sum()) < 20:
+            if cv2.countNonZero(core) < 20:   # (m is 0/1)
                 core = m
-            away = cv2.dilate(m, np.ones((7, 7), np.uint8)) == 0
-            f = np.bincount(idx[(core > 0) & valid], minlength=ny * 1024).astype(np.float32)
-            b = np.bincount(idx[away & valid], minlength=ny * 1024).astype(np.float32)
+            away = cv2.compare(cv2.dilate(m, np.ones((7, 7), np.uint8)), 0, cv2.CMP_EQ)
+            f = cv2.calcHist([ycc], [0, 1, 2], cv2.bitwise_and(valid, core), bins, ranges).reshape(-1)
+            b = cv2.calcHist([ycc], [0, 1, 2], cv2.bitwise_and(valid, away), bins, ranges).reshape(-1)
             q = (f + 0.5) / (f + b + 1.0)
             # (x 255 and cast on the table, then gathered: the same per-element values, 8k instead of a frame)
             pq = cv2.GaussianBlur(np.take((q * 255).astype(np.uint8), idx), (5, 5), 0)
@@ -266,7 +300,7 @@ class HandDetector:
             keep = np.zeros(n, np.uint8)
             keep[lab[(m > 0) & (nm > 0)]] = 1
             keep[0] = 0
-            m = np.take(keep, lab)
+            m = _per_label(keep, lab)
             if not m.any():
                 break
         return m

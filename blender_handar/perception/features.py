@@ -342,7 +342,7 @@ def _component(m: np.ndarray):
         return None
     if len(cs) == 1:
         # one piece (the common case): no labelling needed
-        filled = np.zeros_like(m)
+        filled = np.zeros(m.shape, np.uint8)   # (m is 0/1 uint8)
         cv2.drawContours(filled, cs, -1, 1, -1)
         return filled, float(cv2.countNonZero(m)), (2, None, None, None, 1)
     n, lab, stats, cents = cc_stats(m)

@@ -152,7 +152,7 @@ EXPOSURE_BLUR = 5  # Gaussian kernel smoothing the chroma of an under-exposed pi
 def exposure_gamma(ycc: np.ndarray, below: float = EXPOSURE_BELOW) -> float:
     """Tone-curve exponent for an under-exposed picture (1.0: mean luminance >= ``below``, leave it alone)."""
     sub = ycc[::8, ::8, 0]
-    m = float(sub.mean()) if sub.size else 255.0
+    m = int(sub.sum()) / sub.size if sub.size else 255.0   # (the integer sum: np.mean's value, without its wrapper)
     if m >= below:
         return 1.0
     g = math.log(EXPOSURE_TARGET / 255.0) / math.log(max(m, 4.0) / 255.0)
