@@ -54,6 +54,8 @@ class SynthOptions:
     hand_size: float | None = None
     sleeve: str = "random"       # yes | no | random
     face: str = "random"         # yes | no | random (face-like distractor)
+    face_distance: float | None = None  # the face's distance (m); default 0.9-1.4 (behind the hands, head-mounted);
+    #                                     0.5-0.8: a desk stereo camera facing the user (the face within reach)
     image_format: str = "jpg"
     jpeg_quality: int = 92
     masks: bool = True
@@ -109,6 +111,8 @@ def validate(o: SynthOptions) -> SynthOptions:
         raise HandARError(f"--focal must be 10..20000 pixels, not {o.focal}")
     if o.hand_size is not None and not 0.6 <= o.hand_size <= 1.5:
         raise HandARError(f"--hand-size must be 0.6..1.5 (1.0 = palm 85 mm wide), not {o.hand_size}")
+    if o.face_distance is not None and not 0.3 <= o.face_distance <= 3.0:
+        raise HandARError(f"--face-distance must be 0.3..3.0 m, not {o.face_distance}")
     if not o.fps > 0:
         raise HandARError("--fps must be positive")
     for name in ("sleeve", "face"):
@@ -252,8 +256,12 @@ def _face(o, rng, wanted):
     if not _yesno(o.face, rng, 0.5 if wanted else 0.0) and not (o.face == "yes"):
         return None
     x = float(rng.choice([-1, 1]) * rng.uniform(0.15, 0.35))
-    return {"center_m": [x, float(rng.uniform(-0.15, 0.05)), float(rng.uniform(0.9, 1.4))],
-            "scale": float(rng.uniform(0.9, 1.1))}
+    y = float(rng.uniform(-0.15, 0.05))
+    z = float(rng.uniform(0.9, 1.4))   # (drawn in this order whatever the options: seeds keep their sessions)
+    if o.face_distance is not None:
+        k = float(o.face_distance) / 1.15   # the same place in the picture as at the default distances
+        x, y, z = x * k, y * k, float(o.face_distance)
+    return {"center_m": [x, y, z], "scale": float(rng.uniform(0.9, 1.1))}
 
 
 def _plan_static(o, rng):

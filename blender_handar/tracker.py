@@ -69,6 +69,11 @@ class TrackerSettings:
     depth_interval: int = 3          # tracking: the depth map (SGBM) is recomputed every this many pairs while
     #                                  hands are tracked (every pair when none are, or in independent mode)
     split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
+    face_interval: int = 30          # faces (Haar) looked for in the left view every this many pairs (0: never); a
+    #                                  face within reach passes the depth gate: it is cut out of the left mask and no
+    #                                  hand is reported on it (Tracker._look_for_faces)
+    face_width: int = 160            # ... on a copy this many pixels wide
+    face_min: float = 0.2            # ... faces at least this fraction of its width (a face within the gate is bigger)
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
     #                                  by distance transform: all that association and the dense stereo need;
     #                                  fingertips take their depth from the dense outline samples) or "full" (the
@@ -192,6 +197,13 @@ def _order_fingertips(hand, tips3):
     return [tips3[i] for i in idx]
 
 
+def _on_face(hand, faces) -> bool:
+    """The hand's palm centre lies on a face box (the region the single-image detector rejects as a face)."""
+    cx, cy = (float(v) for v in hand.palm_center)
+    return any(fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.3 * fh <= cy <= fy + 1.2 * fh
+               for (fx, fy, fw, fh) in faces)
+
+
 def _rescued(hand) -> int:
     """The track id of a left-view hand the tracker took back for its anchor (:meth:`Tracker._rescue_anchor`),
     else 0."""
@@ -245,6 +257,8 @@ class Tracker:
                 d.reset()
         if getattr(self, "segmenter", None) is not None:
             self.segmenter.hist = None
+        self._faces: list = []       # face boxes (x, y, w, h) in the left input image, from the last face look
+        self._face_age = None        # pairs since that look (None: none yet)
 
     # --- per frame ---------------------------------------------------------------------------------------------
     def process(self, left, right, t: float | None = None, frame: int | None = None) -> FrameResult:
@@ -272,9 +286,14 @@ class Tracker:
                 if ms is not None:
                     t_f = time.perf_counter()
                     k = self.segmenter.work_scale
+                    faces = self._look_for_faces(left, timings)
+                    if faces:
+                        ms = (self._cut_faces(ms[0], faces, k), ms[1])
                     if self.settings.split_touching:
                         ms = (self._split_touching(ms[0]), ms[1])
                     hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(ms[0]) or []]
+                    if faces:
+                        hl = [h for h in hl if not _on_face(h, faces)]
                     self._mask_left = None if self.independent else (ms[0], k, None)
                     hl += self._rescue_anchor(self.detectors[0], hl, k)
                     if self.settings.right_features == "outline":
@@ -338,6 +357,39 @@ class Tracker:
             timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
                             "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
             return FrameResult(frame=int(frame), time=float(t), hands=hands, timings=timings)
+
+    def _look_for_faces(self, left, timings) -> list:
+        """Face boxes in the left image (OpenCV's Haar cascades, perception.faces, on a copy ``face_width`` px wide,
+        faces at least ``face_min`` of its width: a face within the depth gate, <= 0.85 m, is >= 0.22 of it at
+        600 px focal length). Looked for on the first pair, then every ``face_interval`` pairs (faces move slowly;
+        4-20 ms a look), on every pair in independent mode; [] when ``face_interval`` is 0. The time goes to the
+        segment stage."""
+        st = self.settings
+        if not st.face_interval:
+            return []
+        if not (self.independent or self._face_age is None or self._face_age + 1 >= st.face_interval):
+            self._face_age += 1
+            return self._faces
+        from .perception.faces import detect_faces
+
+        t0 = time.perf_counter()
+        self._faces = detect_faces(left, work_width=int(st.face_width), min_size_frac=float(st.face_min))
+        self._face_age = 0
+        timings["segment"] = timings.get("segment", 0.0) + (time.perf_counter() - t0) * 1000.0
+        return self._faces
+
+    @staticmethod
+    def _cut_faces(mask, faces, k: float):
+        """The left depth mask (work resolution, ``k`` input px per mask px) without the faces: an ellipse over
+        each face box, as the single-image detector cuts them (a face within reach passes the depth gate and has the
+        hand's colour; merged with a hand behind it, it took the palm circle)."""
+        import cv2
+
+        out = np.array(mask, copy=True)
+        for (x, y, w, h) in faces:
+            c = (int(round((x + 0.5 * w) / k)), int(round((y + 0.5 * h) / k)))
+            cv2.ellipse(out, c, (int(round(0.55 * w / k)), int(round(0.75 * h / k))), 0, 0, 360, 0, -1)
+        return out
 
     def _split_touching(self, mask):
         """The left depth mask with touching hands cut apart: while two or more tracks are live but the mask

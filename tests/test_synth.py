@@ -97,6 +97,19 @@ def test_plans_are_deterministic_and_respect_ranges():
             assert tilt < 75.0
 
 
+def test_face_distance_moves_the_face_and_keeps_the_seed_session():
+    base = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset="static", seed=3, frames=5, face="yes")))
+    near = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset="static", seed=3, frames=5, face="yes",
+                                                    face_distance=0.65)))
+    assert 0.9 <= base.face["center_m"][2] <= 1.4 and near.face["center_m"][2] == 0.65
+    # the same place in the picture (x / z, y / z) and the same hands: only the face's distance changed
+    for k in (0, 1):
+        a = base.face["center_m"][k] / base.face["center_m"][2]
+        b = near.face["center_m"][k] / near.face["center_m"][2]
+        assert abs(a - b) < 0.25 * abs(a) + 0.02
+    assert np.array_equal(base.frames[0].hands[0].camera_from_palm, near.frames[0].hands[0].camera_from_palm)
+
+
 def test_postures_plan_covers_all_postures_and_skin_tones():
     plan = SP.make_plan(SP.validate(SP.SynthOptions(out="x", preset="postures", seed=1, frames=60)))
     keys = {f.hands[0].posture_key for f in plan.frames}
@@ -152,6 +165,7 @@ def test_distortion_canvas_covers_the_warp():
     (["--skin", "42"], "--skin"),
     (["--engine", "povray"], "engine"),
     (["--distortion", "a,b"], "--distortion"),
+    (["--face-distance", "0.1"], "--face-distance"),
 ])
 def test_cli_bad_input_is_one_line(tmp_path, needle, args):
     r = _synth(tmp_path / "s", *args)

@@ -3,6 +3,7 @@
     .venv/bin/python tools/bench_real_stereo.py [--depth 0.45] [--wall 3.0] [--sheet /tmp/real_stereo.png]
         [--pad-left] [--no-handmask] [--arm-near] [--jitter N] [--time]
         [--right-gain G] [--right-wb R,B] [--right-blur S] [--right-dy PX] [--right-noise SIGMA] [--right-real]
+        [--face-depth Z]
 
 We have no real stereo images of hands, so each real photo (tests/data/real_hands) becomes the LEFT view of a
 rectified pair, and a RIGHT view is composed from it with known geometry: the hand (grabCut inside the labelled
@@ -94,14 +95,36 @@ def perturb_right(right, gain: float = 1.0, wb=None, blur: float = 0.0, dy: floa
     return np.clip(out + 0.5, 0, 255).astype(np.uint8) if (dy or blur or noise or (g != 1).any()) else right
 
 
-def make_pair(img, mask, z_hand: float, z_wall: float):
+def make_pair(img, mask, z_hand: float, z_wall: float, face=None, z_face: float | None = None):
+    """(left, right): the room at ``z_wall`` (the near layers inpainted away), then the optional ``face`` layer
+    (0/255 mask) at ``z_face``, then the hand layer at ``z_hand`` on top (the hand in front of the face)."""
     d_hand, d_wall = F * B / z_hand, F * B / z_wall
-    grow = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
+    near = mask if face is None else np.maximum(mask, face)
+    grow = cv2.dilate(near, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
     room = cv2.inpaint(img, grow, 5, cv2.INPAINT_TELEA)
     right = shift(room, d_wall)
+    if face is not None:
+        d_face = F * B / z_face
+        f_r = shift(face, d_face) > 127
+        right[f_r] = shift(img, d_face)[f_r]
     m_r = shift(mask, d_hand) > 127
     right[m_r] = shift(img, d_hand)[m_r]
     return img, right
+
+
+def face_layer(img, hand):
+    """A face within reach: the ellipse around each face OpenCV's Haar cascades find (forehead to chin, a little
+    hair) as a 0/255 layer, without the hand's pixels, and the face boxes; (None, []) when the photo shows none."""
+    from blender_handar.perception.faces import detect_faces
+
+    faces = detect_faces(img)
+    if not faces:
+        return None, []
+    m = np.zeros(img.shape[:2], np.uint8)
+    for (x, y, w, h) in faces:
+        cv2.ellipse(m, (x + w // 2, y + int(0.5 * h)), (int(0.55 * w), int(0.75 * h)), 0, 0, 360, 255, -1)
+    m[hand > 127] = 0
+    return m, faces
 
 
 def with_arm(img, hand):
@@ -164,6 +187,10 @@ def main(argv=None) -> int:
                     "handmask.py (best of 5 per photo; the median over the photos)")
     ap.add_argument("--arm-near", action="store_true", help="the forearm (skin attached to the hand) in the near "
                     "layer too, as in real life (default: only grabCut's hand inside the labelled box is near)")
+    ap.add_argument("--face-depth", type=float, default=None, metavar="Z",
+                    help="the faces in the photos (OpenCV's Haar cascades) as a layer at Z metres, e.g. 0.65: a "
+                    "desk stereo camera facing the user, the face within the depth gate (default: faces stay in "
+                    "the far room); 'faces read as hands' counts the tracker's hands on a face")
     ap.add_argument("--right-gain", type=float, default=1.0, metavar="G",
                     help="right camera's exposure gain: all its channels x G (e.g. 0.8)")
     ap.add_argument("--right-wb", metavar="R,B", help="right camera's white balance: red and blue channel gains "
@@ -209,7 +236,8 @@ def main(argv=None) -> int:
         box = (x0 * sx, y0 * sy, x1 * sx, y1 * sy)
         if a.arm_near:
             mask = with_arm(img, mask)
-        left, right = make_pair(img, mask, a.depth, a.wall)
+        face, face_boxes = (None, []) if a.face_depth is None else face_layer(img, mask)
+        left, right = make_pair(img, mask, a.depth, a.wall, face, a.face_depth)
         right = perturb_right(right, **pert, seed=len(rows))
         tracker = Tracker(calib, flat_settings(), rectified_input=True, independent=True)
         seg = tracker.segmenter
@@ -252,6 +280,11 @@ def main(argv=None) -> int:
         want = POSTURE_OF_COUNT.get(r["count"])
         tot["n"] += 1
         tot["false"] += len(res.hands) - len(inside)
+        on_face = [hh for hh in res.hands if hh not in inside and any(
+            fx - 0.1 * fw <= hh.palm_center_px[0] <= fx + 1.1 * fw and fy - 0.2 * fh <= hh.palm_center_px[1] <= fy + 1.3 * fh
+            for (fx, fy, fw, fh) in face_boxes)]
+        tot["faces"] = tot.get("faces", 0) + bool(face_boxes)
+        tot["on_face"] = tot.get("on_face", 0) + len(on_face)
         tot["det_count"] += bool(det) and det[0].extended_fingers == r["count"]
         z_err = ang = None
         if h is not None:
@@ -290,7 +323,8 @@ def main(argv=None) -> int:
           f"({F * B / a.wall:.1f} px); f {F:.0f} px, baseline {1000 * B:.0f} mm, {W}x{H}, tracker in independent mode; "
           f"pad_left {'off' if a.no_pad_left else 'on'}, handmask {'off' if a.no_handmask else 'on'}; right view: "
           f"gain {a.right_gain:g}, wb R,B {f'{wb[0]:g},{wb[1]:g}' if wb else 'none'}, blur sigma {a.right_blur:g} px, "
-          f"dy {a.right_dy:+g} px, noise sigma {a.right_noise:g}\n")
+          f"dy {a.right_dy:+g} px, noise sigma {a.right_noise:g}"
+          + (f"; faces at {a.face_depth:.2f} m" if a.face_depth is not None else "") + "\n")
     print(table(["photo", "fingers", "tracker count", "tracker posture", "depth err mm", "normal err deg",
                  "single-image count", "other hands", "mask IoU"], rows))
     n = tot["n"]
@@ -307,7 +341,9 @@ def main(argv=None) -> int:
         [f"palm depth / normal error, hands read open ({len(dz_open)}; dense palm plane)", f"{med(dz_open)} mm / {med(dn_open)} deg"],
         ["depth-gated mask IoU with the hand layer, mean / min",
          f"{np.mean(ious):.3f} / {np.min(ious):.3f} ({len(ious)} masks)" if ious else "-"],
-        ["other hands reported (false)", tot["false"]]]))
+        ["other hands reported (false)", tot["false"]]]
+        + ([[f"faces read as hands (photos with a face layer at {a.face_depth:.2f} m: {tot.get('faces', 0)})",
+             tot.get("on_face", 0)]] if a.face_depth is not None else [])))
     if times:
         on, off = np.median(times["on"]), np.median(times["off"])
         print(f"\nDepthSegmenter.masks() per pair, median over the photos (best of 5 each): {off:.2f} ms without "

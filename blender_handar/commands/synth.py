@@ -29,6 +29,9 @@ def add_arguments(p):
                    "varies slightly)")
     p.add_argument("--sleeve", default="random", help="yes | no | random: a sleeve over the forearm")
     p.add_argument("--face", default="random", help="yes | no | random: a face-like skin-coloured distractor")
+    p.add_argument("--face-distance", type=float, default=None, metavar="M",
+                   help="the face's distance from the camera in metres (default 0.9-1.4: behind the hands, as seen "
+                   "by a head-mounted pair; 0.5-0.8: a desk stereo camera facing the user, the face within reach)")
     p.add_argument("--image-format", default="jpg", help="jpg (default) | png | bmp")
     p.add_argument("--jpeg-quality", type=int, default=92)
     p.add_argument("--no-masks", action="store_true", help="do not write the per-pixel label masks")
@@ -47,7 +50,7 @@ def run(args) -> int:
                            background=args.background, engine=args.engine, baseline=args.baseline, size=size,
                            focal=args.focal, fps=args.fps, distortion=SP.parse_distortion(args.distortion),
                            hand_size=args.hand_size, sleeve=args.sleeve, face=args.face,
-                           image_format=args.image_format, jpeg_quality=args.jpeg_quality,
+                           face_distance=args.face_distance, image_format=args.image_format, jpeg_quality=args.jpeg_quality,
                            masks=not args.no_masks, samples=args.samples, subdiv=args.subdiv, noise=args.noise)
     SP.validate(opts)
     out = Path(args.out)

@@ -1,0 +1,86 @@
+"""A face within reach (a desk stereo camera facing the user) passes the depth gate and has the hand's colour: the
+tracker looks for faces (OpenCV's Haar cascades) in the left view, cuts them out of the depth mask and reports no
+hand on them. Real photo (tests/data/real_hands) as a pseudo-stereo pair: the room at 3 m, the face at 0.65 m, the
+hand at 0.45 m."""
+
+import cv2
+import numpy as np
+import pytest
+
+from blender_handar.calibration import StereoCalibration
+from blender_handar.perception import HandDetector
+from blender_handar.perception.faces import detect_faces
+from blender_handar.tracker import Tracker, TrackerSettings, _on_face
+
+W, H, F, B = 640, 480, 600.0, 0.06
+PHOTO = "1528664299.56_pic00124.jpg"      # a pointing hand beside the person's face
+BOX = (149, 41, 282, 343)                  # its labelled hand box (labels.csv, 800x600)
+
+
+def shift(img, d):
+    return cv2.warpAffine(img, np.float32([[1, 0, -d], [0, 1, 0]]), (img.shape[1], img.shape[0]),
+                          flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+@pytest.fixture(scope="module")
+def pair(data_dir):
+    img = cv2.resize(cv2.imread(str(data_dir / "real_hands" / "images" / PHOTO)), (W, H), interpolation=cv2.INTER_AREA)
+    s = W / 800.0
+    x0, y0, x1, y1 = (int(round(v * s)) for v in BOX)
+    hand = np.zeros((H, W), np.uint8)
+    hand[y0:y1, x0:x1] = HandDetector().segment(img)[y0:y1, x0:x1]
+    faces = detect_faces(img)
+    assert faces, "the photo shows a face"
+    face = np.zeros((H, W), np.uint8)
+    for (x, y, w, h) in faces:
+        cv2.ellipse(face, (x + w // 2, y + h // 2), (int(0.55 * w), int(0.75 * h)), 0, 0, 360, 255, -1)
+    face[hand > 0] = 0
+    near = cv2.dilate(np.maximum(hand, face), np.ones((9, 9), np.uint8))
+    right = shift(cv2.inpaint(img, near, 5, cv2.INPAINT_TELEA), F * B / 3.0)
+    for layer, z in ((face, 0.65), (hand, 0.45)):
+        sel = shift(layer, F * B / z) > 127
+        right[sel] = shift(img, F * B / z)[sel]
+    K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]], np.float64)
+    return img, right, StereoCalibration.rectified_identity(K, B, (W, H)), faces
+
+
+def track(pair, **kw):
+    img, right, cal, _ = pair
+    return Tracker(cal, TrackerSettings(anchor_hand="any", **kw), rectified_input=True,
+                   independent=True).process(img, right, 0.0)
+
+
+def test_without_face_handling_the_near_face_is_read_as_a_hand(pair):
+    res = track(pair, face_interval=0)
+    assert any(_on_face(_Pc(h), pair[3]) for h in res.hands)
+
+
+def test_the_near_face_is_not_a_hand_and_the_hand_is_still_found(pair):
+    res = track(pair)
+    assert not any(_on_face(_Pc(h), pair[3]) for h in res.hands)
+    s = W / 800.0
+    inside = [h for h in res.hands if BOX[0] * s <= h.palm_center_px[0] <= BOX[2] * s
+              and BOX[1] * s <= h.palm_center_px[1] <= BOX[3] * s]
+    assert inside and abs(inside[0].palm_center_m[2] - 0.45) < 0.03
+
+
+def test_faces_are_looked_for_every_interval_pairs(pair):
+    img, right, cal, _ = pair
+    tr = Tracker(cal, TrackerSettings(face_interval=3), rectified_input=True)
+    looks = []
+    import blender_handar.perception.faces as faces_mod
+    orig = faces_mod.detect_faces
+    faces_mod.detect_faces = lambda *a, **k: looks.append(1) or orig(*a, **k)
+    try:
+        for i in range(7):
+            tr.process(img, right, i / 30.0)
+    finally:
+        faces_mod.detect_faces = orig
+    assert len(looks) == 3          # pairs 0, 3 and 6
+
+
+class _Pc:
+    """A tracking result's palm centre where _on_face looks for it."""
+
+    def __init__(self, h):
+        self.palm_center = h.palm_center_px
