@@ -495,6 +495,8 @@ class DepthSegmenter:
         right view's hand falls out of it (bench_real_stereo --right-wb 1.15,0.9: hands found 24 -> 17/24).
         The gains scale the right view for SGBM (its costs and thresholds are absolute grey levels) and for the
         colour back-projection; ZNCC (the palm plane) is gain-invariant already and reads the unscaled images."""
+        import cv2
+
         if not self.match_colour:
             return None
         ys, xs = np.nonzero(d[::4, ::4] >= 1.0)  # every 4th row and column: ~1000 pixels, plenty for 3 gains
@@ -503,13 +505,20 @@ class DepthSegmenter:
             return None
         xr = np.round(xs - d[ys, xs]).astype(np.intp)
         ok = xr >= 0
-        a = ll[ys[ok], xs[ok]].astype(np.float32)
-        b = rl[ys[ok], xr[ok]].astype(np.float32)
-        good = (a.max(axis=1) < 250) & (b.max(axis=1) < 250) & (a.min(axis=1) > 8) & (b.min(axis=1) > 8)
-        if good.sum() < 0.002 * d.size:
+        # channels first (3, n), 8-bit: the exposure tests on the 8-bit values (the same comparisons as on their
+        # float copies), the channel max/min as two elementwise steps (numpy's reductions over 3 are slow)
+        a = ll[ys[ok], xs[ok]].T
+        b = rl[ys[ok], xr[ok]].T
+        good = cv2.max(cv2.max(a[0], a[1]), a[2]) < 250
+        good &= cv2.max(cv2.max(b[0], b[1]), b[2]) < 250
+        good &= cv2.min(cv2.min(a[0], a[1]), a[2]) > 8
+        good &= cv2.min(cv2.min(b[0], b[1]), b[2]) > 8
+        good = good.ravel()
+        if np.count_nonzero(good) < 0.002 * d.size:
             return None
-        # the median of the per-pixel ratios: pixels matched across an occlusion boundary are outliers
-        g = np.clip(np.median(a[good] / b[good], axis=0), 0.5, 2.0)
+        # the median of the per-pixel ratios: pixels matched across an occlusion boundary are outliers (per
+        # channel along contiguous rows: the same order statistics as np.median(..., axis=0) of the (n, 3) ratios)
+        g = np.clip(np.median(a[:, good].astype(np.float32) / b[:, good].astype(np.float32), axis=1), 0.5, 2.0)
         return None if np.abs(g - 1.0).max() <= self.match_tol else g.astype(np.float32)
 
     def _extra(self) -> int:

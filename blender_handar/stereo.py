@@ -942,6 +942,28 @@ def _span(rig, samples, cnt, direction, plane):
     return float((T - B) @ axis), (T - P) @ axis
 
 
+def _tip_depths(samples, tips, radius: float, out) -> None:
+    """``out[k]`` = the median disparity of the dense samples (k, 3) within ``radius`` of fingertip ``tips[k]``, for
+    the fingertips with at least 3 such samples (the others left as they are). All at once: each fingertip's samples
+    sorted (the others +inf, after them), the middle one or the mean of the middle two - :func:`median`'s
+    arithmetic, the same numbers as one median per fingertip (which a NaN sample falls back to)."""
+    sel = np.hypot(samples[None, :, 0] - tips[:, 0:1], samples[None, :, 1] - tips[:, 1:2]) <= radius
+    n_sel = np.count_nonzero(sel, axis=1)
+    rows = np.flatnonzero(n_sel >= 3)
+    ds = samples[:, 2]
+    if not len(rows):
+        return
+    if np.isnan(ds).any():
+        for k in rows:
+            out[k] = median(ds[sel[k]])
+        return
+    V = np.where(sel[rows], ds[None, :], np.inf)
+    V.sort(axis=1)
+    c = n_sel[rows]
+    h, r_ = c // 2, np.arange(len(rows))
+    out[rows] = np.where(c % 2 == 1, V[r_, h], (V[r_, h - 1] + V[r_, h]) / 2.0)
+
+
 # --- the whole per-hand step ---------------------------------------------------------------------------------
 
 def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: StereoSettings,
@@ -1095,10 +1117,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     dvv = match_points(rig, vall_l, vall_r, d_ref, settings)
     if len(samples) and len(tips_l):
         # a fingertip's depth from the dense outline samples around it (the matched detections are coarse)
-        near_r = settings.tip_dense_radius * scale_r
-        sel = np.hypot(samples[None, :, 0] - tips_l[:, 0:1], samples[None, :, 1] - tips_l[:, 1:2]) <= near_r
-        for k in np.flatnonzero(np.count_nonzero(sel, axis=1) >= 3):
-            dt[k] = median(samples[sel[k], 2])
+        _tip_depths(samples, tips_l, settings.tip_dense_radius * scale_r, dt)
 
     def lift(pts, ds):  # triangulate all at once (elementwise: the same numbers as one by one)
         if not len(pts):

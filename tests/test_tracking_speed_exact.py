@@ -149,3 +149,63 @@ def test_integer_sweep_equals_the_float_sweep_at_full_scale():
                 assert np.array_equal(a[k], b[k], equal_nan=True), (kw, k)
             else:
                 assert a[k] == b[k]
+
+
+def test_fingertip_depths_at_once_equal_one_median_per_fingertip():
+    from blender_handar.stereo import _tip_depths, median
+
+    rng = np.random.default_rng(7)
+    for rep in range(300):
+        n, t = int(rng.integers(0, 300)), int(rng.integers(1, 6))
+        samples = np.column_stack([rng.uniform(0, 100, n), rng.uniform(0, 100, n),
+                                   np.round(rng.normal(60, 3, n), int(rng.integers(0, 3)))])  # ties too
+        if rep % 50 == 7 and n:
+            samples[0, 2] = np.nan
+        tips, radius = rng.uniform(0, 100, (t, 2)), float(rng.uniform(2, 30))
+        ref = np.full(t, np.nan)
+        sel = np.hypot(samples[None, :, 0] - tips[:, 0:1], samples[None, :, 1] - tips[:, 1:2]) <= radius
+        for k in np.flatnonzero(np.count_nonzero(sel, axis=1) >= 3):
+            ref[k] = median(samples[sel[k], 2])
+        out = np.full(t, np.nan)
+        _tip_depths(samples, tips, radius, out)
+        assert out.tobytes() == ref.tobytes()
+
+
+def _plain_right_gain(seg, ll, rl, d):
+    """DepthSegmenter._right_gain as it was written before the speed-up (float copies, numpy reductions)."""
+    ys, xs = np.nonzero(d[::4, ::4] >= 1.0)
+    ys, xs = 4 * ys, 4 * xs
+    if ys.size < 0.003 * d.size:
+        return None
+    xr = np.round(xs - d[ys, xs]).astype(np.intp)
+    ok = xr >= 0
+    a = ll[ys[ok], xs[ok]].astype(np.float32)
+    b = rl[ys[ok], xr[ok]].astype(np.float32)
+    good = (a.max(axis=1) < 250) & (b.max(axis=1) < 250) & (a.min(axis=1) > 8) & (b.min(axis=1) > 8)
+    if good.sum() < 0.002 * d.size:
+        return None
+    g = np.clip(np.median(a[good] / b[good], axis=0), 0.5, 2.0)
+    return None if np.abs(g - 1.0).max() <= seg.match_tol else g.astype(np.float32)
+
+
+def test_right_gain_equals_the_plain_estimate():
+    from blender_handar.depthseg import DepthSegmenter
+
+    calib = ideal_rig()
+    seg = DepthSegmenter(StereoRig(calib))
+    rng = np.random.default_rng(3)
+    found = 0
+    for i, z in enumerate((0.35, 0.5)):
+        left, right, _ = planar_hand_pair(calib, pose_matrix([0.0, 0.01, z], 10, 20, 0), seed=i)
+        ll = cv2.resize(left, seg.low, interpolation=cv2.INTER_AREA)
+        rl = cv2.resize(right, seg.low, interpolation=cv2.INTER_AREA)
+        d, _ = seg._disparity(ll, rl)
+        for gain in ((1.0, 1.0, 1.0), (1.2, 0.9, 1.0), (0.6, 0.6, 0.6), (1.6, 1.0, 0.8)):
+            r = cv2.convertScaleAbs(rl.astype(np.float32) * np.array(gain, np.float32))
+            for rr in (r, np.clip(r.astype(int) + rng.integers(-3, 4, r.shape), 0, 255).astype(np.uint8)):
+                a, b = seg._right_gain(ll, rr, d), _plain_right_gain(seg, ll, rr, d)
+                assert (a is None) == (b is None)
+                if a is not None:
+                    assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+                    found += 1
+    assert found >= 6
