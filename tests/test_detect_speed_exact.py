@@ -236,3 +236,19 @@ def test_relearning_and_context_unchanged(photos):
                 assert "shade" not in got
             n += 1
     assert n
+
+
+def test_boxed_labelling_is_the_frame_labelling(photos):
+    from blender_handar.perception.features import cc_stats
+    det = D.HandDetector(adapt=False, use_faces=False)
+    boxed = 0
+    for im in photos:
+        p, small, s, faces = det.probability(im)
+        m = det._mask_from_prob(p)
+        for mm in (m, np.ascontiguousarray(np.pad(m[40:120, 50:150], ((40, 40), (50, 63))))):
+            n, lab, st, _ = cc_stats(mm)
+            n2, lab2, st2 = D._cc_stats_boxed(mm)
+            x, y, w, h = cv2.boundingRect(mm)
+            boxed += int(w * h < 0.7 * mm.size)
+            assert n2 == n and np.array_equal(lab2, lab) and np.array_equal(st2[1:], st[1:])
+    assert boxed, "some masks were labelled on their box"

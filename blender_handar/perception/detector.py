@@ -140,6 +140,25 @@ def _per_label(table: np.ndarray, lab: np.ndarray) -> np.ndarray:
     return np.take(table, lab)
 
 
+def _cc_stats_boxed(m01: np.ndarray):
+    """(n, labels, stats) of ``cc_stats(m01)`` for the foreground: labelled on the box of the mask's pixels only
+    when that box is clearly smaller than the frame (the same labels - raster order is kept inside a box holding
+    every pixel - and the same foreground statistics once shifted; the background's row 0 then holds the frame
+    as its box and the background's pixel count: nothing reads that row)."""
+    H, W = m01.shape[:2]
+    bx, by, bw, bh = cv2.boundingRect(m01)
+    if bw == 0 or bw * bh >= 0.7 * H * W:
+        n, lab, st, _ = cc_stats(m01)
+        return n, lab, st
+    n, sub, st, _ = cc_stats(np.ascontiguousarray(m01[by:by + bh, bx:bx + bw]))
+    lab = np.zeros((H, W), sub.dtype if H * W < 65536 else np.int32)
+    lab[by:by + bh, bx:bx + bw] = sub
+    st[1:, cv2.CC_STAT_LEFT] += bx
+    st[1:, cv2.CC_STAT_TOP] += by
+    st[0] = (0, 0, W, H, H * W - int(st[1:, cv2.CC_STAT_AREA].sum()))
+    return n, lab, st
+
+
 def _median_u8(img: np.ndarray) -> float:
     """``float(np.median(img))`` of a uint8 image from its histogram (the same value: the middle element, or the
     mean of the two middle ones)."""
@@ -319,7 +338,7 @@ class HandDetector:
         ``finger_bridge`` x the blob's widest inscribed radius (a finger, not a palm or a forearm) that joins two
         solid, hand-sized pieces is cut, so that each hand is analysed on its own. A finger touching only its own
         palm (every finger of one hand) stays."""
-        n, lab, st, _ = cc_stats(m01)
+        n, lab, st = _cc_stats_boxed(m01)
         if n <= 1:
             return m01
         min_area = max(12, self.min_area_frac * m01.size)

@@ -245,10 +245,11 @@ def _arm_entry(m: np.ndarray, r: float, ox: int, oy: int, iw: int, ih: int):
         z = np.zeros((lines.shape[0], lines.shape[1] + 2), np.int8)
         z[:, 1:-1] = lines
         d = z[:, 1:] - z[:, :-1]   # (np.diff without its wrapper)
-        si, sj = (d == 1).nonzero()
-        _, ej = (d == -1).nonzero()
-        if len(sj) == 0:
+        # (each line's changes alternate start, end in row-major order: one nonzero gives both)
+        rows_, cols_ = d.nonzero()
+        if len(cols_) == 0:
             return
+        si, sj, ej = rows_[0::2], cols_[0::2], cols_[1::2]
         if len(sj) > 1:
             # runs split by gaps narrower than ENTRY_GAP r are one (a ragged arm with holes; spread fingers cut by
             # the border leave wider gaps)
@@ -855,15 +856,17 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             if shift <= 0.0:
                 break
             b0 = BLOCK_START * r - shift
-        bsel = bodyb & handside & (along <= -b0)
-        if not bsel.any():
+        bsel = (bodyb & handside & (along <= -b0)).view(np.uint8)
+        if not cv2.countNonZero(bsel):
             break
-        by, bx = _nz(bsel)
-        bp = -along[by, bx]   # towards the fingers
-        reach = float(bp.max())
+        # (the reach first - the largest distance towards the fingers, -min(along) there - and the block's pixels
+        # only when it is long enough to be one: the same values as from the pixel list)
+        reach = -cv2.minMaxLoc(along, bsel)[0]
         far_tip = max((f_["dtip"] for f_ in fingers), default=0.0)
         # (a block far shorter than the separate fingers is the base they grow from: a long palm, curled fingers)
         if reach >= b0 + BLOCK_LEN * r and reach >= BLOCK_VS_TIPS * far_tip:
+            by, bx = _nz(bsel)
+            bp = -along[by, bx]   # towards the fingers
             # width measured over the middle of the block (away from the knuckles and the rounded tips)
             lo, hi = b0 + 0.25 * (reach - b0), reach - 0.25 * (reach - b0)
             mid = (bp >= lo) & (bp <= hi)

@@ -232,10 +232,15 @@ class SkinModel:
         """Update the person histogram from skin pixels ``mask`` (non-zero) of a shifted-YCrCb image."""
         mask = np.asarray(mask)
         mk = mask if mask.dtype == np.uint8 else (mask > 0).astype(np.uint8)
-        m = cv2.bitwise_and(cv2.compare(mk, 0, cv2.CMP_GT), cv2.inRange(ycc, (31, 0, 0), (244, 255, 255)))
+        # (on the box of the mask's pixels: nothing outside it is counted - a palm disc is a small part of the frame)
+        bx, by, bw, bh = cv2.boundingRect(mk)
+        if bw == 0:
+            return False
+        mk, yb = mk[by:by + bh, bx:bx + bw], ycc[by:by + bh, bx:bx + bw]
+        m = cv2.bitwise_and(cv2.compare(mk, 0, cv2.CMP_GT), cv2.inRange(yb, (31, 0, 0), (244, 255, 255)))
         if cv2.countNonZero(m) < 30:   # (m: 0/255, 255 where mask > 0 and 30 < Y < 245)
             return False
-        h = chroma_hist(ycc, m)
+        h = chroma_hist(yb, m)
         h = cv2.GaussianBlur(h, self._blur, 1.2)
         h /= max(float(h.sum()), 1e-9)
         a = self.forget if weight is None else weight
