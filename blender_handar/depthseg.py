@@ -330,13 +330,15 @@ class DepthSegmenter:
             near0 = near
             near, d = self._extend_thin(ll, rl, ycc, d, near, ratio, left)
         # the near region in the right view: shift the left one's pixels by their disparity
-        ys, xs = np.nonzero(near)
+        ys, xs = near.view(bool).nonzero()  # (near is 0/1: the same indices as np.nonzero, ~2x faster)
         near_r = np.zeros_like(near)
         xr = np.round(xs - d[ys, xs]).astype(int)
         ok = (xr >= 0) & (xr < near.shape[1])
         near_r[ys[ok], xr[ok]] = 1
         # disparities of the near pixels in both views (for splitting touching hands at different depths)
-        dq = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)  # quarter-pixel steps
+        # quarter-pixel steps: 4 d rounded half to even and saturated (d > 0 on near pixels), 0 elsewhere - by
+        # OpenCV (np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0) as uint8, the same values, ~15x faster)
+        dq = cv2.multiply(cv2.convertScaleAbs(d, alpha=4.0), near)
         if band:
             # the band's disparities gate and colour the hands but do not split them: its matching is less sure
             # (a strip of its own, fewer candidates: d <= x), and with them in the split's depth groups the seam

@@ -463,8 +463,10 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     # the float32 volumes' sums at a fraction of the memory traffic
     u8 = Lg.dtype == np.uint8 and Rg.dtype == np.uint8
     Lg8, Rg8 = Lg, Rg
-    Lg = Lg.astype(np.float32)
-    Rg = Rg.astype(np.float32)
+    int_path = u8 and left_polygon is not None  # (all window sums from the 8-bit views: no float copies needed)
+    if not int_path:
+        Lg = Lg.astype(np.float32)
+        Rg = Rg.astype(np.float32)
     hL, wL = Lg.shape
     wR = Rg.shape[1]
     # dense column c of a view covers full-res x = x0 + (c + 0.5)/sx - 0.5; shifts m = 0..nk-1 pair left column
@@ -487,12 +489,13 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     def box_sum(a):  # window sums at the 'valid' centres
         return cv2.boxFilter(a, -1, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)[half:-half, half:-half]
 
-    Lc = np.ascontiguousarray(Lg[:, c0:c1])
     win_view = np.lib.stride_tricks.sliding_window_view
-    # V[y, c, m] = Rg[y, c0 + smin + c + m]: the right pixel for left column c at shift m (a strided view)
-    Rv = Rg[:, c0 + smin:]
-    V = np.lib.stride_tricks.as_strided(Rv, shape=(hL, c1 - c0, nk), strides=(Rv.strides[0], Rv.strides[1],
-                                        Rv.strides[1]), writeable=False)
+    if not int_path:
+        Lc = np.ascontiguousarray(Lg[:, c0:c1])
+        # V[y, c, m] = Rg[y, c0 + smin + c + m]: the right pixel for left column c at shift m (a strided view)
+        Rv = Rg[:, c0 + smin:]
+        V = np.lib.stride_tricks.as_strided(Rv, shape=(hL, c1 - c0, nk), strides=(Rv.strides[0], Rv.strides[1],
+                                            Rv.strides[1]), writeable=False)
     inside = None
     if left_polygon is None:
         N = float(win * win)
@@ -510,21 +513,27 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         poly = np.asarray(left_polygon, np.float64).reshape(-1, 2)
         cols = (poly[:, 0] - lx0 + 0.5) * sx_l - 0.5 - c0
         rws = (poly[:, 1] - ly0 + 0.5) * s - 0.5
-        m = np.zeros(Lc.shape, np.uint8)
+        m = np.zeros((hL, c1 - c0), np.uint8)
         cv2.fillPoly(m, [np.round(np.column_stack([cols, rws]) * 16).astype(np.int32)], 1, cv2.LINE_8, 4)
         if erode_px > 0:  # leave out the mixed hand/background pixels on the outline itself
             m = cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1, 2 * erode_px + 1)))
-        w = m.astype(np.float32)
         inside = m[half:-half, half:-half] > 0
-        Lw = Lc * w
 
         def box_full(a, ddepth=-1):  # window sums at every pixel (the 'valid' centres are [half:-half, half:-half])
             return cv2.boxFilter(a, ddepth, ksz, normalize=False, borderType=cv2.BORDER_CONSTANT)
 
-        # the window sums (box filters are per channel: the three 2D ones in one call; one buffer for the products)
-        S3f = box_full(np.dstack([w, Lw, Lw * Lc]))
         Wc = c1 - c0
-        if u8:
+        if int_path:
+            # the left window sums (mask, values, squares) as integers: uint16 planes (<= 255^2), float32 sums of
+            # integers below 2^24 - the float32 sums of the same integers, bit for bit
+            Lw16 = np.multiply(Lg8[:, c0:c1], m, dtype=np.uint16)
+            S3f = box_full(np.dstack([m, Lw16, np.multiply(Lw16, Lg8[:, c0:c1])]), cv2.CV_32F)
+        else:
+            w = m.astype(np.float32)
+            Lw = Lc * w
+            # the window sums (box filters are per channel: the three 2D ones in one call)
+            S3f = box_full(np.dstack([w, Lw, Lw * Lc]))
+        if int_path:
             # per-shift planes stacked along the rows, (nk * hL, Wc): plane j holds the right view's pixels for
             # shift j (a strided view: Vt[j, y, c] = Rg[y, c0 + smin + c + j]); a valid centre's window lies inside
             # its own plane, so one 2D box filter gives every plane's window sums, and the products' inner loops
@@ -540,7 +549,6 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             SRf = box_full(np.multiply(m, Vt).reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)  # uint8: m is 0/1
             P16 = np.multiply(m, V2t)                                                            # uint16
             SRRf = box_full(P16.reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)
-            Lw16 = np.multiply(Lg8[:, c0:c1], m, dtype=np.uint16)
             SLRf = box_full(np.multiply(Lw16, Vt, out=P16).reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)
         else:  # float views: the (hL, Wc, nk) volumes as they were (float sums depend on the summation order)
             WV = np.multiply(w[..., None], V)

@@ -209,3 +209,16 @@ def test_right_gain_equals_the_plain_estimate():
                     assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
                     found += 1
     assert found >= 6
+
+
+def test_quarter_pixel_disparities_by_opencv_equal_numpy():
+    # the depth pass's dq: 4 d rounded half to even, saturated, on near pixels (d > 0 there), 0 elsewhere
+    rng = np.random.default_rng(2)
+    for off in (0.0, 0.37, 1.25, -0.5):
+        d = (rng.integers(-16, 16 * 80, (120, 160)) / 16.0 - off).astype(np.float32)  # SGBM's 1/16 steps
+        near = ((d >= 10.6) & (d <= 70.0)).astype(np.uint8)
+        ref = np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0).astype(np.uint8)
+        assert np.array_equal(cv2.multiply(cv2.convertScaleAbs(d, alpha=4.0), near), ref)
+        ys, xs = np.nonzero(near)
+        yb, xb = near.view(bool).nonzero()
+        assert np.array_equal(ys, yb) and np.array_equal(xs, xb)
