@@ -245,10 +245,24 @@ def test_boxed_labelling_is_the_frame_labelling(photos):
     for im in photos:
         p, small, s, faces = det.probability(im)
         m = det._mask_from_prob(p)
-        for mm in (m, np.ascontiguousarray(np.pad(m[40:120, 50:150], ((40, 40), (50, 63))))):
+        # (content at odd and even offsets: OpenCV numbers components by the 2x2 blocks they start in)
+        for mm in (m, np.ascontiguousarray(np.pad(m[40:120, 50:150], ((41, 39), (51, 62)))),
+                   np.ascontiguousarray(np.pad(m[40:120, 50:150], ((40, 40), (50, 63))))):
             n, lab, st, _ = cc_stats(mm)
             n2, lab2, st2 = D._cc_stats_boxed(mm)
             x, y, w, h = cv2.boundingRect(mm)
             boxed += int(w * h < 0.7 * mm.size)
             assert n2 == n and np.array_equal(lab2, lab) and np.array_equal(st2[1:], st[1:])
     assert boxed, "some masks were labelled on their box"
+
+
+def test_boxed_labelling_numbers_components_as_the_frame_does():
+    rng = np.random.default_rng(1)
+    from blender_handar.perception.features import cc_stats
+    for off in ((11, 7), (10, 6), (11, 6), (0, 1)):
+        m = cv2.dilate((rng.random((60, 80)) < 0.08).astype(np.uint8), np.ones((2, 2), np.uint8))
+        frame = np.zeros((160, 213), np.uint8)
+        frame[off[0]:off[0] + 60, off[1]:off[1] + 80] = m
+        n, lab, st, _ = cc_stats(frame)
+        n2, lab2, st2 = D._cc_stats_boxed(frame)
+        assert n2 == n and np.array_equal(lab2, lab) and np.array_equal(st2[1:], st[1:])

@@ -64,6 +64,7 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
         if bw == 0:
             return m01
         x0, y0, x1, y1 = max(0, bx - width), max(0, by - width), min(W, bx + bw + width), min(H, by + bh + width)
+        x0, y0 = x0 - x0 % 2, y0 - y0 % 2   # (on the frame's 2x2 block grid: the same component numbering)
         if (x1 - x0) * (y1 - y0) < 0.8 * H * W:
             sub = np.ascontiguousarray(m01[y0:y1, x0:x1])
             cut = cut_bridges(sub, width, min_piece, min_relative, dt_padded=_WHOLE)
@@ -142,14 +143,18 @@ def _per_label(table: np.ndarray, lab: np.ndarray) -> np.ndarray:
 
 def _cc_stats_boxed(m01: np.ndarray):
     """(n, labels, stats) of ``cc_stats(m01)`` for the foreground: labelled on the box of the mask's pixels only
-    when that box is clearly smaller than the frame (the same labels - raster order is kept inside a box holding
-    every pixel - and the same foreground statistics once shifted; the background's row 0 then holds the frame
-    as its box and the background's pixel count: nothing reads that row)."""
+    when that box is clearly smaller than the frame (the same labels and the same foreground statistics once
+    shifted; the background's row 0 then holds the frame as its box and the background's pixel count: nothing
+    reads that row). The box starts on an even row and column: OpenCV numbers components in the order of the 2x2
+    pixel blocks they start in, so a box on the frame's block grid gets the frame's numbering (an odd offset
+    reorders components that start in the same block row)."""
     H, W = m01.shape[:2]
     bx, by, bw, bh = cv2.boundingRect(m01)
     if bw == 0 or bw * bh >= 0.7 * H * W:
         n, lab, st, _ = cc_stats(m01)
         return n, lab, st
+    bw, bh = bw + bx % 2, bh + by % 2
+    bx, by = bx - bx % 2, by - by % 2
     n, sub, st, _ = cc_stats(np.ascontiguousarray(m01[by:by + bh, bx:bx + bw]))
     lab = np.zeros((H, W), sub.dtype if H * W < 65536 else np.int32)
     lab[by:by + bh, bx:bx + bw] = sub
@@ -219,19 +224,23 @@ class HandDetector:
         bgr = to_bgr8(image)
         h, w = bgr.shape[:2]
         k = self._factor(w)
-        if k > 1:  # integer factors keep INTER_AREA on its fast path
-            sw, sh = max(1, w // k), max(1, h // k)
-            small = None
-            if k == 3 and self._interp(k) == cv2.INTER_LINEAR and sw > 1 and sh > 1:
-                # bilinear at exactly 1/3 samples at 3 i + 1: pixel (3 i + 1, 3 j + 1) itself, which nearest
-                # sampling of the picture without its first row and column gives (the same pixels, ~2.5x cheaper)
-                small = cv2.resize(bgr[1: sh * k, 1: sw * k], None, fx=1.0 / 3.0, fy=1.0 / 3.0,
-                                   interpolation=cv2.INTER_NEAREST)
-            if small is None or small.shape[:2] != (sh, sw):
-                small = cv2.resize(bgr[: sh * k, : sw * k], (sw, sh), interpolation=self._interp(k))
-        else:
-            small = bgr
-        return bgr, small, 1.0 / k
+        return bgr, self._reduce(bgr, k), 1.0 / k
+
+    def _reduce(self, img: np.ndarray, k: int) -> np.ndarray:
+        """``img`` reduced by the integer factor ``k`` (the top-left (w // k) k x (h // k) k pixels)."""
+        if k <= 1:
+            return img
+        h, w = img.shape[:2]
+        sw, sh = max(1, w // k), max(1, h // k)
+        if k == 3 and self._interp(k) == cv2.INTER_LINEAR and sw > 1 and sh > 1:
+            # bilinear at exactly 1/3 samples at 3 i + 1: pixel (3 i + 1, 3 j + 1) itself, which nearest sampling
+            # of the picture without its first row and column gives (the same pixels, ~2.5x cheaper)
+            small = cv2.resize(img[1: sh * k, 1: sw * k], None, fx=1.0 / 3.0, fy=1.0 / 3.0,
+                               interpolation=cv2.INTER_NEAREST)
+            if small.shape[:2] == (sh, sw):
+                return small
+        # (integer factors keep INTER_AREA on its fast path)
+        return cv2.resize(img[: sh * k, : sw * k], (sw, sh), interpolation=self._interp(k))
 
     @staticmethod
     def _interp(k: int) -> int:
@@ -468,7 +477,7 @@ class HandDetector:
         if cc is not None and cc[0].shape == m01.shape and np.array_equal(cc[0], m01):
             n, lab, stats = cc[1]   # the same mask was labelled by _cut_finger_bridges (same labels)
         else:
-            n, lab, stats, _ = cc_stats(m01)
+            n, lab, stats = _cc_stats_boxed(m01)
         self._last_lab = lab
         min_area = max(12, self.min_area_frac * H * W)
         cands = []
@@ -660,8 +669,7 @@ class HandDetector:
         s = 1.0 / k
         m8 = (m > 0).astype(np.uint8) * 255
         if k > 1:
-            m8 = cv2.resize(m8[: (h // k) * k, : (w // k) * k], (max(1, w // k), max(1, h // k)),
-                            interpolation=self._interp(k))
+            m8 = self._reduce(m8, k)
         m01 = (m8 >= 128).astype(np.uint8)
         faces = []
         self._gray = None
