@@ -102,7 +102,9 @@ KNUCKLE_BASE = (0.0, 0.5)  # ... that block counts by its width over this part o
 KNUCKLE_NARROW = 0.85  # ... and when its middle is narrower than this many palm widths (2 r)
 WRIST_DROP = 0.75    # ... the wrist: the first slice below the palm narrower than this many palm widths (2 r)
 BLOCK_ELONG = 0.75   # ... and is at least this many times as long (beyond BLOCK_START) as it is wide
-BLOCK_VS_TIPS = 0.75  # ... and at least this fraction of the farthest separate fingertip's distance
+BLOCK_VS_TIPS = 0.72  # ... and at least this fraction of the farthest separate fingertip's distance (0.75 -> 0.72:
+#                       real photos 21 -> 22/24 counts: a five whose index and middle held together reach 0.736 of
+#                       the farthest tip; silhouettes 8985 -> 8982/9724, implied posture 8251 -> 8258)
 WRIST_FINGERS = 3    # without an arm entry, this many clear fingers tell the wrist direction (opposite them)
 PALM_FROM_WRIST = 1.4  # the palm centre lies this far above the wrist (narrowest slice below the palm)
 PALM_WRIST_NARROW = 0.85  # ... when that slice is narrower than this many palm widths (2 r)
