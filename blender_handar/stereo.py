@@ -545,11 +545,14 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             R2 = np.multiply(Rv8[:, :Wc + nk - 1], Rv8[:, :Wc + nk - 1], dtype=np.uint16)
             V2t = np.lib.stride_tricks.as_strided(R2, shape=(nk, hL, Wc), strides=(
                 R2.strides[1], R2.strides[0], R2.strides[1]), writeable=False)
-            # integer window sums (int32 inside OpenCV) as float32, (nk, hL * Wc)
-            SRf = box_full(np.multiply(m, Vt).reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)  # uint8: m is 0/1
-            P16 = np.multiply(m, V2t)                                                            # uint16
-            SRRf = box_full(P16.reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)
-            SLRf = box_full(np.multiply(Lw16, Vt, out=P16).reshape(nk * hL, Wc), cv2.CV_32F).reshape(nk, -1)
+            # the three products as the channels of one uint16 image (m V, m V^2, m L V: <= 255^2), one box filter
+            # for all (integer window sums, int32 inside OpenCV, as float32), (nk, hL * Wc) per sum
+            S = np.empty((nk, hL, Wc, 3), np.uint16)
+            np.multiply(m, Vt, out=S[..., 0])      # (m is 0/1: no uint8 overflow)
+            np.multiply(m, V2t, out=S[..., 1])
+            np.multiply(Lw16, Vt, out=S[..., 2])
+            Sf = box_full(S.reshape(nk * hL, Wc, 3), cv2.CV_32F).reshape(nk, hL * Wc, 3)
+            SRf, SRRf, SLRf = Sf[..., 0], Sf[..., 1], Sf[..., 2]
         else:  # float views: the (hL, Wc, nk) volumes as they were (float sums depend on the summation order)
             WV = np.multiply(w[..., None], V)
             SRf = box_full(WV)
