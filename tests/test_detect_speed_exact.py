@@ -266,3 +266,16 @@ def test_boxed_labelling_numbers_components_as_the_frame_does():
         n, lab, st, _ = cc_stats(frame)
         n2, lab2, st2 = D._cc_stats_boxed(frame)
         assert n2 == n and np.array_equal(lab2, lab) and np.array_equal(st2[1:], st[1:])
+
+
+def test_person_learning_from_a_few_pixels(photos):
+    model = S.SkinModel()
+    ycc = S.shifted_ycc(cv2.resize(photos[0], (213, 160)))
+    for pts in ([(50, 60)], [(50, 60), (51, 60)], [(10, 10), (150, 100)]):
+        m = np.zeros(ycc.shape[:2], np.uint8)
+        for (x, y) in pts:
+            m[y, x] = 255
+        assert not model.learn_person(ycc, m) and model.person is None   # (fewer than 30 pixels)
+    m = np.zeros(ycc.shape[:2], np.uint8)
+    m[20:26, 30:36] = 7   # 36 pixels of any non-zero value
+    assert model.learn_person(ycc, m) == (int(np.count_nonzero((ycc[20:26, 30:36, 0] > 30) & (ycc[20:26, 30:36, 0] < 245))) >= 30)

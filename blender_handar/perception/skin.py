@@ -234,10 +234,11 @@ class SkinModel:
         mk = mask if mask.dtype == np.uint8 else (mask > 0).astype(np.uint8)
         # (on the box of the mask's pixels: nothing outside it is counted - a palm disc is a small part of the frame)
         bx, by, bw, bh = cv2.boundingRect(mk)
-        if bw == 0:
+        if bw * bh < 30:   # (fewer than 30 pixels in the box: too few below, whatever they are)
             return False
         mk, yb = mk[by:by + bh, bx:bx + bw], ycc[by:by + bh, bx:bx + bw]
-        m = cv2.bitwise_and(cv2.compare(mk, 0, cv2.CMP_GT), cv2.inRange(yb, (31, 0, 0), (244, 255, 255)))
+        m = cv2.bitwise_and(cv2.threshold(mk, 0, 255, cv2.THRESH_BINARY)[1],   # (255 where mask > 0)
+                            cv2.inRange(yb, (31, 0, 0), (244, 255, 255)))
         if cv2.countNonZero(m) < 30:   # (m: 0/255, 255 where mask > 0 and 30 < Y < 245)
             return False
         h = chroma_hist(yb, m)
