@@ -247,7 +247,7 @@ class DepthSegmenter:
         ix, iy = self.inverse[0 if side == "left" else 1]
         return cv2.remap(mask_rect, ix, iy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
-    def masks(self, left, right, refresh: bool = True):
+    def masks(self, left, right, refresh: bool = True, exclude=()):
         """(left mask, right mask) at work resolution, or None when nothing lies within reach.
 
         ``refresh=False`` (tracking, hands found last frame): the disparity map, near region and colour model of
@@ -299,6 +299,13 @@ class DepthSegmenter:
             nb[:, :B] = 0
             learn = cv2.morphologyEx(nb, cv2.MORPH_OPEN, k3)
         near = cv2.morphologyEx(near, cv2.MORPH_OPEN, k3)
+        if exclude:
+            # faces within reach (boxes in the raw left image): out of the near region before anything learns from
+            # it, so that they neither gate nor colour the hands, in either view (the right one's near region is
+            # this one shifted by its disparity)
+            near = self._without(near, exclude)
+            if learn is not None:
+                learn = self._without(learn, exclude)
         if learn is None or cv2.countNonZero(learn) < 0.5 * cv2.countNonZero(near):
             learn = near
         far = (cv2.dilate(learn, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
@@ -358,6 +365,18 @@ class DepthSegmenter:
                           cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
         self._cache = (ratio, cache)
         return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
+
+    def _without(self, m, boxes):
+        """A copy of the low-res rectified left mask ``m`` with an ellipse over each box (x, y, w, h) of the raw
+        left image cleared (the single-image detector's face ellipse: 0.55 w x 0.75 h about the box centre)."""
+        import cv2
+
+        out = m.copy()
+        c = self.rig.rectify_points("left", [(x + 0.5 * w, y + 0.5 * h) for (x, y, w, h) in boxes]) / float(self.k)
+        for (u, v), (x, y, w, h) in zip(c, boxes):
+            cv2.ellipse(out, (int(round(u)), int(round(v))), (int(round(0.55 * w / self.k)),
+                        int(round(0.75 * h / self.k))), 0, 0, 360, 0, -1)
+        return out
 
     def _extend_thin(self, ll, rl, ycc_l, d, near, ratio, image=None):
         """Grow the low-res near region (0/1) into thin skin-coloured parts that leave it - fingertips, which SGBM

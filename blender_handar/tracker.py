@@ -281,12 +281,13 @@ class Tracker:
             hl = hr = None
             self._mask_left = None
             if self.segmenter is not None:
-                ms = self.segmenter.masks(left, right, refresh=self.independent or not self._had_hands)
+                faces = self._look_for_faces(left, timings)
+                ms = self.segmenter.masks(left, right, refresh=self.independent or not self._had_hands,
+                                          exclude=faces)
                 timings["segment"] = (time.perf_counter() - t0) * 1000.0
                 if ms is not None:
                     t_f = time.perf_counter()
                     k = self.segmenter.work_scale
-                    faces = self._look_for_faces(left, timings)
                     if faces:
                         ms = (self._cut_faces(ms[0], faces, k), ms[1])
                     if self.settings.split_touching:

@@ -84,3 +84,24 @@ class _Pc:
 
     def __init__(self, h):
         self.palm_center = h.palm_center_px
+
+
+def test_the_face_is_out_of_both_masks(pair):
+    img, right, cal, faces = pair
+
+    def face_cover(**kw):
+        tr = Tracker(cal, TrackerSettings(anchor_hand="any", **kw), rectified_input=True, independent=True)
+        tr.debug = True
+        tr.process(img, right, 0.0)
+        d = tr.last_debug
+        k = d["mask_scale"]
+        x, y, w, h = faces[0]
+        core = d["mask_left"][int((y + 0.25 * h) / k):int((y + 0.75 * h) / k), int((x + 0.25 * w) / k):int((x + 0.75 * w) / k)]
+        n_right = int((d["mask_right"] > 0).sum())
+        return float((core > 0).mean()), n_right
+
+    with_faces, right_px = face_cover()
+    without, right_px0 = face_cover(face_interval=0)
+    assert without > 0.5            # the face at 0.65 m passes the depth gate with the hand's colour ...
+    assert with_faces < 0.05        # ... and is no longer in the left mask
+    assert right_px < 0.8 * right_px0   # nor in the right one (its near region is the left one's, shifted)

@@ -249,7 +249,7 @@ def main(argv=None) -> int:
         iou = None
         if seg is not None:  # the depth-gated left mask against the hand layer (a fresh pass: the same masks)
             seg.hist = None
-            ms = seg.masks(left, right)
+            ms = seg.masks(left, right, exclude=getattr(tracker, "_faces", ()))
             if ms is not None:
                 ml = cv2.resize(ms[0], (W, H), interpolation=cv2.INTER_NEAREST) > 0
                 g = mask > 127
