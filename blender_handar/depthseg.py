@@ -599,12 +599,26 @@ class DepthSegmenter:
         v_min, v_max = cv2.minMaxLoc(dq, has)[:2]
         if (int(v_max) - int(v_min)) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
             return m
-        n, lab, st, _ = cc_stats(m)
+        # the blobs: with few labels, their areas and boxes from the labels alone (OpenCV's statistics pass is
+        # most of connectedComponentsWithStats' time) - the same labels, areas and boxes; else with the statistics
+        # (each blob is cut on its own: nothing below depends on the order of the labels either)
+        thr = 0.02 * (full_size or m.size)
+        n, lab = cv2.connectedComponents(m, connectivity=8, ltype=cv2.CV_16U if m.size < 65536 else cv2.CV_32S)
+        if n <= 9:
+            blobs = []
+            for j in range(1, n):
+                bj = lab == j
+                if np.count_nonzero(bj) >= thr:
+                    blobs.append((j, bj, cv2.boundingRect(bj.view(np.uint8))))
+        else:
+            n, lab, st, _ = cc_stats(m)
+            blobs = [(int(j), None, tuple(int(q) for q in st[j, :4]))
+                     for j in np.flatnonzero(st[1:, cv2.CC_STAT_AREA] >= thr) + 1]
         k = np.ones((3, 3), np.uint8)
-        big = np.flatnonzero(st[1:, cv2.CC_STAT_AREA] >= 0.02 * (full_size or m.size)) + 1
-        for j in (int(q) for q in big):
-            bx, by, bw, bh = (int(q) for q in st[j, :4])  # the blob's box: all per-pixel work below on it only
-            blob = lab[by:by + bh, bx:bx + bw] == j
+        for j, bj, (bx, by, bw, bh) in blobs:  # the blob's box: all per-pixel work below on it only
+            if bj is None:
+                bj = lab == j
+            blob = bj[by:by + bh, bx:bx + bw]
             dqb = dq[by:by + bh, bx:bx + bw]
             v = dqb[blob & (dqb > 0)]
             if len(v) < 50:
@@ -636,17 +650,17 @@ class DepthSegmenter:
             # on the blob's box plus a margin (the dilations must not be cut by the box)
             x0, y0 = max(0, bx - 5), max(0, by - 5)
             x1, y1 = min(m.shape[1], bx + bw + 5), min(m.shape[0], by + bh + 5)
-            blob = lab[y0:y1, x0:x1] == j
+            blob = bj[y0:y1, x0:x1]
             dqb = dq[y0:y1, x0:x1]
             b8 = blob.view(np.uint8)                               # 0/1, for OpenCV's bitwise operations
             near_side = (blob & (dqb > t)).view(np.uint8)
             far_side = (blob & (dqb > 0) & (dqb <= t)).view(np.uint8)
-            for _ in range(3):
-                grow_n = cv2.bitwise_and(cv2.dilate(near_side, k), b8) & (1 - far_side)
-                grow_f = cv2.bitwise_and(cv2.dilate(far_side, k), b8) & (1 - near_side)
-                near_side, far_side = near_side | grow_n, far_side | grow_f
+            for _ in range(3):  # (0/1 images: a & (1 - b) is OpenCV's saturating a - b)
+                grow_n = cv2.subtract(cv2.bitwise_and(cv2.dilate(near_side, k), b8), far_side)
+                grow_f = cv2.subtract(cv2.bitwise_and(cv2.dilate(far_side, k), b8), near_side)
+                near_side, far_side = cv2.bitwise_or(near_side, grow_n), cv2.bitwise_or(far_side, grow_f)
             seam = cv2.bitwise_and(cv2.dilate(near_side, k), cv2.dilate(far_side, k))  # a seam between them
-            m[y0:y1, x0:x1][(b8 & seam) > 0] = 0
+            m[y0:y1, x0:x1][cv2.bitwise_and(b8, seam) > 0] = 0
         return m
 
     @property

@@ -5,6 +5,7 @@ import cv2
 import numpy as np
 
 from blender_handar.commands.bench import ideal_rig, planar_hand_pair, pose_matrix, truth_hands
+from blender_handar.perception.features import cc_stats
 from blender_handar.stereo import (StereoRig, StereoSettings, _rng, dense_outline_disparity, fit_disparity_plane,
                                    zncc_sweep)
 
@@ -222,3 +223,103 @@ def test_quarter_pixel_disparities_by_opencv_equal_numpy():
         ys, xs = np.nonzero(near)
         yb, xb = near.view(bool).nonzero()
         assert np.array_equal(ys, yb) and np.array_equal(xs, xb)
+
+
+def _plain_split(self, m, dq, full_size=None):
+    """DepthSegmenter._split_by_depth as it was written before the speed-up (statistics, numpy bit ops)."""
+    # the mask's pixels with a disparity (dq is uint8: 0 = none): their count and range, by OpenCV on the crop
+    has = cv2.bitwise_and(cv2.compare(m, 0, cv2.CMP_GT), cv2.compare(dq, 0, cv2.CMP_GT))
+    if cv2.countNonZero(has) < 50:
+        return m
+    v_min, v_max = cv2.minMaxLoc(dq, has)[:2]
+    if (int(v_max) - int(v_min)) / 4.0 < self.split_depth_px:  # no blob can hold two groups that far apart: nothing to cut
+        return m
+    n, lab, st, _ = cc_stats(m)
+    k = np.ones((3, 3), np.uint8)
+    big = np.flatnonzero(st[1:, cv2.CC_STAT_AREA] >= 0.02 * (full_size or m.size)) + 1
+    for j in (int(q) for q in big):
+        bx, by, bw, bh = (int(q) for q in st[j, :4])  # the blob's box: all per-pixel work below on it only
+        blob = lab[by:by + bh, bx:bx + bw] == j
+        dqb = dq[by:by + bh, bx:bx + bw]
+        v = dqb[blob & (dqb > 0)]
+        if len(v) < 50:
+            continue
+        t, _ = cv2.threshold(v.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        # order statistics from the histogram (v is uint8): the two groups' sizes and medians
+        cnt = np.bincount(v, minlength=256)
+        cum = np.cumsum(cnt)
+        n_lo = int(cum[int(t)])
+        n_hi = len(v) - n_lo
+        if min(n_lo, n_hi) < 0.15 * len(v):
+            continue
+
+        def kth(q):  # the q-th smallest value of v (0-based)
+            return int(np.searchsorted(cum, q, side="right"))
+
+        med_lo = 0.5 * (kth((n_lo - 1) // 2) + kth(n_lo // 2))
+        med_hi = 0.5 * (kth(n_lo + (n_hi - 1) // 2) + kth(n_lo + n_hi // 2))
+        if (med_hi - med_lo) / 4.0 < self.split_depth_px:
+            continue
+        # two groups, not one hand spanning depths (a tilted hand): a clear valley between the two peaks
+        hist = cnt.reshape(128, 2).sum(axis=1).astype(np.float64)
+        hist = np.convolve(hist, np.ones(3) / 3.0, mode="same")
+        tb = int(t) // 2
+        p_lo, p_hi = int(np.argmax(hist[:tb + 1])), tb + 1 + int(np.argmax(hist[tb + 1:]))
+        if p_hi - p_lo < 2 or hist[p_lo:p_hi + 1].min() > 0.5 * min(hist[p_lo], hist[p_hi]):
+            continue
+        # pixels without a disparity go with their nearest labelled neighbour (a small dilation of each side);
+        # on the blob's box plus a margin (the dilations must not be cut by the box)
+        x0, y0 = max(0, bx - 5), max(0, by - 5)
+        x1, y1 = min(m.shape[1], bx + bw + 5), min(m.shape[0], by + bh + 5)
+        blob = lab[y0:y1, x0:x1] == j
+        dqb = dq[y0:y1, x0:x1]
+        b8 = blob.view(np.uint8)                               # 0/1, for OpenCV's bitwise operations
+        near_side = (blob & (dqb > t)).view(np.uint8)
+        far_side = (blob & (dqb > 0) & (dqb <= t)).view(np.uint8)
+        for _ in range(3):
+            grow_n = cv2.bitwise_and(cv2.dilate(near_side, k), b8) & (1 - far_side)
+            grow_f = cv2.bitwise_and(cv2.dilate(far_side, k), b8) & (1 - near_side)
+            near_side, far_side = near_side | grow_n, far_side | grow_f
+        seam = cv2.bitwise_and(cv2.dilate(near_side, k), cv2.dilate(far_side, k))  # a seam between them
+        m[y0:y1, x0:x1][(b8 & seam) > 0] = 0
+    return m
+
+
+def _two_depth_masks(rng, n_noise):
+    """A work-resolution mask crop with two touching blobs at two depths (a pointer on a palm), one tilted blob
+    (depth spread, one group), and ``n_noise`` small blobs; dq in quarter pixels (0: no disparity)."""
+    m = np.zeros((140, 170), np.uint8)
+    dq = np.zeros(m.shape, np.uint8)
+    cx, cy = int(rng.integers(50, 70)), int(rng.integers(55, 80))
+    cv2.circle(m, (cx, cy), int(rng.integers(28, 36)), 255, -1)
+    cv2.circle(dq, (cx, cy), 36, int(rng.integers(60, 80)), -1)
+    px, py = cx + int(rng.integers(25, 35)), cy - int(rng.integers(0, 15))
+    cv2.ellipse(m, (px, py), (26, 18), 30, 0, 360, 255, -1)
+    cv2.ellipse(dq, (px, py), (28, 20), 30, 0, 360, int(rng.integers(95, 120)), -1)
+    yy, xx = np.mgrid[0:140, 0:170]
+    tilt = (xx > 125) & (yy > 20) & (yy < 120)
+    m[tilt] = 255
+    dq[tilt] = (50 + 0.6 * (yy[tilt] - 20)).astype(np.uint8)
+    for _ in range(n_noise):
+        x, y = int(rng.integers(0, 165)), int(rng.integers(0, 135))
+        m[y:y + 3, x:x + 3] = 255
+    spread = rng.integers(-5, 6, m.shape)               # matching noise: each group a spread of disparities
+    dq = np.where(dq > 0, np.clip(dq.astype(int) + spread, 1, 255), 0).astype(np.uint8)
+    holes = rng.random(m.shape) < 0.05
+    dq[holes] = 0                                      # pixels without a disparity
+    return m, dq
+
+
+def test_depth_split_equals_the_plain_split():
+    from blender_handar.depthseg import DepthSegmenter
+
+    seg = DepthSegmenter(StereoRig(ideal_rig()))
+    rng = np.random.default_rng(4)
+    cut = 0
+    for rep in range(24):
+        m, dq = _two_depth_masks(rng, n_noise=[0, 3, 12][rep % 3])   # few labels / many labels (statistics path)
+        a = seg._split_by_depth(m.copy(), dq, 213 * 160)
+        b = _plain_split(seg, m.copy(), dq, 213 * 160)
+        assert np.array_equal(a, b)
+        cut += not np.array_equal(a, m)
+    assert cut >= 12  # the touching pair is cut in most of them
