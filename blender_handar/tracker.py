@@ -69,6 +69,7 @@ class TrackerSettings:
     depth_interval: int = 3          # tracking: the depth map (SGBM) is recomputed every this many pairs while
     #                                  hands are tracked (every pair when none are, or in independent mode)
     split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
+    palm_hint: bool = True           # the anchor's last palm centre guides the detector's palm circle (_palm_hints)
     face_interval: int = 30          # faces (Haar) looked for in the left view every this many pairs (0: never); a
     #                                  face within reach passes the depth gate: it is cut out of the left mask and no
     #                                  hand is reported on it (Tracker._look_for_faces)
@@ -292,7 +293,8 @@ class Tracker:
                         ms = (self._cut_faces(ms[0], faces, k), ms[1])
                     if self.settings.split_touching:
                         ms = (self._split_touching(ms[0]), ms[1])
-                    hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(ms[0]) or []]
+                    hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(
+                        ms[0], palm_hints=self._palm_hints(k)) or []]
                     if faces:
                         hl = [h for h in hl if not _on_face(h, faces)]
                     self._mask_left = None if self.independent else (ms[0], k, None)
@@ -391,6 +393,15 @@ class Tracker:
             c = (int(round((x + 0.5 * w) / k)), int(round((y + 0.5 * h) / k)))
             cv2.ellipse(out, c, (int(round(0.55 * w / k)), int(round(0.75 * h / k))), 0, 0, 360, 0, -1)
         return out
+
+    def _palm_hints(self, k: float) -> list:
+        """The live anchor's last palm centre in left-mask pixels (``k`` input px per mask px), for the detector
+        (``hands_from_mask(palm_hints=)``): where the other hand's fist covers the palm, the fingers held together
+        are the widest part and took the palm circle (``TrackerSettings.palm_hint``)."""
+        if not self.settings.palm_hint or self.independent:
+            return []
+        return [(tr.px[0] / k, tr.px[1] / k) for tr in self.tracks if tr.role == "anchor" and tr.last is not None
+                and tr.last_seen is not None and self._now - tr.last_seen <= self.settings.hold_s]
 
     def _split_touching(self, mask):
         """The left depth mask with touching hands cut apart: while two or more tracks are live but the mask
@@ -565,7 +576,9 @@ class Tracker:
         if normal is None:
             normal = -center / max(vnorm(center), 1e-9)  # unknown: towards the camera
         fingertips = [p for p in _order_fingertips(hand, tips) if p is not None]
-        rescued = bool(_rescued(hand))
+        # a hand taken back for the anchor, or whose palm circle the anchor's last centre placed (the other hand
+        # covers part of it): its pose is used only when it agrees with the last one
+        rescued = bool(_rescued(hand)) or bool((getattr(hand, "details", None) or {}).get("palm_hint"))
         learn = sh.radius_m if getattr(hand, "posture", None) == "open" and sh.plane_normal is not None \
             and not rescued else None
         zf = float(sh.palm_center[2]) / float(rig.f)

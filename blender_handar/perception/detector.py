@@ -470,7 +470,7 @@ class HandDetector:
         return float(score), "ok"
 
     def _hands_from_small_mask(self, m01: np.ndarray, s: float, faces_small: list, full_wh,
-                               trusted: bool = False) -> list[Hand]:
+                               trusted: bool = False, palm_hints=()) -> list[Hand]:
         H, W = m01.shape
         self._last_scale = s
         cc, self._cc_cache = self._cc_cache, None
@@ -491,6 +491,8 @@ class HandDetector:
             x0, y0 = max(0, x - 2), max(0, y - 2)
             x1, y1 = min(W, x + w + 2), min(H, y + h + 2)
             crop = (lab[y0:y1, x0:x1] == j).view(np.uint8)   # (0/1, no copy)
+            hint = next((q for q in palm_hints if 0 <= int(q[1]) < H and 0 <= int(q[0]) < W
+                         and lab[int(q[1]), int(q[0])] == j), None)   # a caller's palm hint inside this blob
             # analyse_mask resamples the crop to its own working scale; blob_size only bounds huge blobs
             f = max(1, int(math.ceil(max(x1 - x0, y1 - y0) / float(self.blob_size))))
             # a blob _score rejects whatever else it shows - a palm under its minimum radius, or an area ratio
@@ -502,13 +504,13 @@ class HandDetector:
                 cs = cv2.resize(crop * 255, (cw, ch), interpolation=cv2.INTER_AREA)
                 crop_s = (cs >= 128).astype(np.uint8)
                 hand = analyse_mask(crop_s, offset=(x0 // f, y0 // f), image_size=(W // f, H // f),
-                                    give_up=give_up)
+                                    give_up=give_up, palm_hint=None if hint is None else (hint[0] / f, hint[1] / f))
                 if hand is not None:
                     details = hand.details
                     hand = hand.scaled(float(f))
                     hand.details = details
             else:
-                hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H), give_up=give_up)
+                hand = analyse_mask(crop, offset=(x0, y0), image_size=(W, H), give_up=give_up, palm_hint=hint)
             if hand is None:
                 continue
             hand.details["blob"] = int(j)
@@ -656,9 +658,11 @@ class HandDetector:
         cv2.circle(dm, (int(cx * s), int(cy * s)), max(1, int(0.7 * hand.palm_radius * s)), 255, -1)
         return dm
 
-    def hands_from_mask(self, mask, image_bgr=None) -> list[Hand]:
+    def hands_from_mask(self, mask, image_bgr=None, palm_hints=()) -> list[Hand]:
         """Features and posture from a binary mask (non-zero = hand) at the image's resolution, e.g. a skin mask
-        already gated by depth. With ``image_bgr``, blobs on detected faces are rejected."""
+        already gated by depth. With ``image_bgr``, blobs on detected faces are rejected. ``palm_hints``: (u, v)
+        mask pixels where a tracker last saw palm centres; a blob holding one uses it (features.analyse_mask's
+        ``palm_hint``)."""
         m = np.asarray(mask)
         if m.ndim == 3:
             m = m.max(axis=2)
@@ -678,7 +682,8 @@ class HandDetector:
             _, small, _ = self._prepare(image_bgr)
             if small.shape[:2] == m01.shape:
                 faces = detect_faces(small, work_width=small.shape[1], min_size_frac=0.08)
-        return self._hands_from_small_mask(m01, s, faces, (w, h), trusted=True)
+        hints = [(float(u) * s, float(v) * s) for (u, v) in palm_hints]
+        return self._hands_from_small_mask(m01, s, faces, (w, h), trusted=True, palm_hints=hints)
 
 
 def hand_mask(hands: list[Hand], size) -> np.ndarray:

@@ -120,6 +120,8 @@ PIECE_WIDTH_MAX = 0.7  # ... when finger-like: at most this wide (r), PIECE_ELON
 PIECE_ELONG = 1.8    # ... pointing at the palm centre (long axis within 30 degrees of the radial direction)
 PALM_PART = 0.72     # with an arm entry: the parts at least this wide (x the widest, r) are palm candidates; the one
 #                      farthest from the entry is the palm
+HINT_JUMP = 2.0      # a caller's palm hint: used when the chosen palm circle lies further than this (r) from it ...
+HINT_NEAR = 1.5      # ... and a wide part's centre lies within this (r) of it
 SIDE_ANGLE = 90.0    # a lone finger pointing further than this from the hand axis (sideways or back) can only be
 SIDE_TIP_MIN = 2.0   # the thumb, and it counts only when its tip reaches this far (r): a thumb lying across a fist
 #                      sticks out sideways too, but stays near the palm
@@ -363,7 +365,7 @@ def _component(m: np.ndarray):
     return filled, raw_area, (n, lab, stats, cents, main)
 
 
-def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None) -> Hand | None:
+def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None, palm_hint=None) -> Hand | None:
     """Features of the single hand in ``mask`` (non-zero = hand; the largest component is used, with small pieces
     right next to it, e.g. fingertips cut off by an occluder).
 
@@ -376,7 +378,12 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None)
     would report: ``r`` >= its ``palm_radius`` and ``area_ratio`` <= its ``details["area_ratio"]`` (the later steps
     only ever move the circle to a smaller one; both in the same expressions as reported). When it answers True,
     None is returned at once: a caller that would reject the hand for those values anyway (a palm too small, a
-    blob far from compact: thin strands of noise enlarged up to 6x cost several ms) saves the rest of the work."""
+    blob far from compact: thin strands of noise enlarged up to 6x cost several ms) saves the rest of the work.
+
+    ``palm_hint`` (u, v), in the same pixels as ``offset``: where the caller last saw this hand's palm centre (a
+    tracker). When the palm circle the rules choose lies more than ``HINT_JUMP`` palm radii from it, the wide part
+    (step 1) nearest to the hint is the palm instead, if its centre is within ``HINT_NEAR`` r of the hint: the
+    other hand's fist over the palm leaves the fingers held together as the widest part, far from the wrist."""
     m = np.asarray(mask)
     if m.ndim == 3:
         m = m.max(axis=2)
@@ -426,12 +433,13 @@ def analyse_mask(mask: np.ndarray, offset=(0, 0), image_size=None, give_up=None)
         mn, sx, sy = m, 1.0, 1.0
     # image border positions in the analysis frame
     gu = None if give_up is None else (lambda r_, ar_: give_up(r_ / sx, ar_))   # (r / 1.0 == r: as reported)
-    hand = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, give_up=gu)
+    hint = None if palm_hint is None else ((float(palm_hint[0]) - ox) * sx, (float(palm_hint[1]) - oy) * sy)
+    hand = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, give_up=gu, hint=hint)
     if TOP_ENTRY_RECHECK and hand is not None and hand.extended_fingers == 0 and hand.details.get("top_entry"):
         # an "arm" through the top border (the least likely side) with nothing sticking out may be fingers leaving
         # the picture, the real arm cut inside it (a sleeve): analysed again without that entry, kept when two or
         # more fingers then stand out towards the top
-        h2 = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, no_top_entry=True, give_up=gu)
+        h2 = _analyse(mn, ox * sx, oy * sy, iw * sx, ih * sy, no_top_entry=True, give_up=gu, hint=hint)
         if h2 is not None and h2.extended_fingers >= 2:
             hand = h2
     if hand is None:
@@ -617,7 +625,7 @@ def _wrist_position(m: np.ndarray, along: np.ndarray, r: float):
 
 
 def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=None,
-             no_top_entry: bool = False, give_up=None) -> Hand | None:
+             no_top_entry: bool = False, give_up=None, hint=None) -> Hand | None:
     m_in = m
     comp = _component(m)
     if comp is None:
@@ -634,6 +642,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
     dt = dt[1:-1, 1:-1]
     _, r, _, cmax = cv2.minMaxLoc(dt)
     r = float(r)
+    r0 = r
     if r < 1.5:
         return None
     c = np.array(cmax, np.float64)
@@ -667,6 +676,16 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             pc = _palm_by_fingers(m, dt, r, labw, stw, k)
             if pc is not None:
                 c, r = pc
+    hinted = False
+    if hint is not None and force is None:
+        hv = np.asarray(hint, np.float64)
+        if float(np.hypot(*(c - hv))) > HINT_JUMP * r0:
+            k, labw, stw = _wide_parts(dt, r0)
+            if k > 2:
+                pc, rv = min(_part_centres(dt, labw, stw, k), key=lambda q: float(np.hypot(*(q[0] - hv))))
+                if float(np.hypot(*(pc - hv))) <= HINT_NEAR * r0:
+                    c, r = pc, float(rv)
+                    hinted = True
     pieces = None
     if n > 2:
         # pieces cut off the hand (fingers behind the other hand's finger, a gap in the mask) that lie right next
@@ -1030,7 +1049,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                 fingertips=[tuple(t + off) for t in tips], fingertip_names=names, thumb_index=thumb,
                 valleys=[tuple(v + off) for v in valleys], extended_fingers=count, handedness=handed,
                 direction=(float(fdir[0]), float(fdir[1])), wrist=tuple(wrist + off))
-    hand.details = {"protrusions": protrusions,
+    hand.details = {"palm_hint": hinted, "protrusions": protrusions,
                     "fingers": [(f_["n"], round(f_["dtip"] / r, 2), round(f_["len"] / r, 2), round(f_["width"] / r, 2),
                                  f_["kind"]) for f_ in fingers],
                     "circle_center": tuple(c + off), "entry": None if entry is None else tuple(entry[1] + off),
