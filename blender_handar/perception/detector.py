@@ -671,10 +671,10 @@ class HandDetector:
             return []
         k = self._factor(w)
         s = 1.0 / k
-        m8 = (m > 0).astype(np.uint8) * 255
         if k > 1:
-            m8 = self._reduce(m8, k)
-        m01 = (m8 >= 128).astype(np.uint8)
+            m01 = (self._reduce((m > 0).astype(np.uint8) * 255, k) >= 128).astype(np.uint8)
+        else:
+            m01 = (m > 0).astype(np.uint8)   # (the same 0/1 mask as via 0/255 and >= 128)
         faces = []
         self._gray = None
         self._exposure_gamma = 1.0  # (a mask the caller trusts: no under-exposed rules, whatever the last picture was)
