@@ -279,3 +279,68 @@ def test_person_learning_from_a_few_pixels(photos):
     m = np.zeros(ycc.shape[:2], np.uint8)
     m[20:26, 30:36] = 7   # 36 pixels of any non-zero value
     assert model.learn_person(ycc, m) == (int(np.count_nonzero((ycc[20:26, 30:36, 0] > 30) & (ycc[20:26, 30:36, 0] < 245))) >= 30)
+
+
+def _relearn_hands_ref(det, hands, s, faces, full_wh):
+    """The re-learning step without its shortcut: always analyses the re-learnt mask."""
+    import math
+    lab = det._last_lab
+    seed = np.zeros(lab.shape, np.uint8)
+    for hd in hands:
+        j = hd.details.get("blob")
+        if j is not None:
+            seed[lab == j] = 1
+    if not seed.any():
+        return hands
+    cand = det.last_candidates
+    m = det._split_mask(det._relearn(det._ycc, seed, int(D.RELEARN)), faces)
+    hands2 = det._hands_from_small_mask(m, s, faces, full_wh)
+    ok = bool(hands2)
+    if ok:
+        lab2 = det._last_lab
+        new = np.zeros(lab2.shape, bool)
+        for hd in hands2:
+            new |= lab2 == hd.details.get("blob", -1)
+        a0, a1 = float(seed.sum()), float(new.sum())
+        kept = float(np.count_nonzero(new & (seed > 0))) / max(1.0, a0)
+        ok = kept >= D.RELEARN_AREA[0] and a1 <= D.RELEARN_AREA[1] * a0
+        ok = ok and all(any(math.hypot(h2.palm_center[0] - h1.palm_center[0], h2.palm_center[1] - h1.palm_center[1])
+                            <= D.RELEARN_MOVE * max(h1.palm_radius, h2.palm_radius) for h1 in hands) for h2 in hands2)
+    if ok:
+        return hands2
+    det.last_candidates, det._last_lab = cand, lab
+    return hands
+
+
+def test_relearning_shortcut_gives_the_plain_answer(photos):
+    import copy
+    det = D.HandDetector(adapt=False, use_faces=False)
+    pruned = 0
+    for im in photos:
+        p, small, s, faces = det.probability(im)
+        m = det._candidate_mask(p, faces)
+        hands = det._hands_from_small_mask(m, s, faces, (640, 480))
+        if not hands:
+            continue
+        lab, cands = det._last_lab, det.last_candidates
+        # the first look's hands, and the same hand with a seed grown over the room (re-learning keeps little)
+        grown = lab.copy()
+        j = hands[0].details["blob"]
+        grown[(grown == 0) & (cv2.dilate((lab == j).astype(np.uint8), np.ones((41, 41), np.uint8)) > 0)] = j
+        for seed_lab in (lab, grown):
+            det._last_lab, det.last_candidates = seed_lab, cands
+            ref = _relearn_hands_ref(det, hands, s, faces, (640, 480))
+            ref_state = (_key_list(det.last_candidates), det._last_lab is seed_lab)
+            det._last_lab, det.last_candidates = seed_lab, cands
+            seed = np.isin(seed_lab, [hd.details["blob"] for hd in hands]).astype(np.uint8)
+            mm = det._split_mask(det._relearn(det._ycc, seed, int(D.RELEARN)), faces)
+            pruned += int(np.count_nonzero(mm & seed) / max(1.0, float(seed.sum())) < D.RELEARN_AREA[0])
+            det._cc_cache = None
+            got = det._relearn_hands(hands, s, faces, (640, 480))
+            assert [(h.to_json(), h.contour.tobytes()) for h in got] == [(h.to_json(), h.contour.tobytes()) for h in ref]
+            assert (_key_list(det.last_candidates), det._last_lab is seed_lab) == ref_state
+    assert pruned, "the shortcut was taken on some seed"
+
+
+def _key_list(cands):
+    return [(hd.to_json(), why) for hd, _sc, why in cands]

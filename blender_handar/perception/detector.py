@@ -623,6 +623,12 @@ class HandDetector:
             return hands
         cand = self.last_candidates
         m = self._split_mask(self._relearn(self._ycc, seed, int(RELEARN)), faces)
+        if RELEARN_AREA and float(np.count_nonzero(m & seed)) / max(1.0, float(seed.sum())) < RELEARN_AREA[0]:
+            # the re-learnt hands are blobs of m: when m itself keeps less than RELEARN_AREA[0] of the first look's
+            # pixels, no reading of it passes the test below - the first look stays, without analysing m (the
+            # same answer; 21 of 68 re-learnings on the synthetic frames)
+            self._cc_cache = None
+            return hands
         hands2 = self._hands_from_small_mask(m, s, faces, full_wh)
         ok = bool(hands2)
         if ok and RELEARN_AREA:
