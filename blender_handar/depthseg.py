@@ -142,6 +142,7 @@ class DepthSegmenter:
                                           P2=32 * 25, uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
         self.memory = float(memory)
         self.far_weight = 3.0
+        self.face_margin = 0.15  # a face within reach: its near pixels up to this fraction nearer than it are face
         self.split_depth_px = 2.0  # split a blob whose two depth groups are this many low-res px apart (0: off)
         self.hist = None
         self.interval = 1      # full depth pass every this many frames while tracking (Tracker: depth_interval)
@@ -303,9 +304,11 @@ class DepthSegmenter:
             # faces within reach (boxes in the raw left image): out of the near region before anything learns from
             # it, so that they neither gate nor colour the hands, in either view (the right one's near region is
             # this one shifted by its disparity)
-            near = self._without(near, exclude)
-            if learn is not None:
-                learn = self._without(learn, exclude)
+            cut = self._face_pixels(near, d, exclude)
+            if cut is not None:
+                near = near & (1 - cut)
+                if learn is not None:
+                    learn = learn & (1 - cut)
         if learn is None or cv2.countNonZero(learn) < 0.5 * cv2.countNonZero(near):
             learn = near
         far = (cv2.dilate(learn, np.ones((9, 9), np.uint8)) == 0).astype(np.uint8)
@@ -366,16 +369,34 @@ class DepthSegmenter:
         self._cache = (ratio, cache)
         return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
 
-    def _without(self, m, boxes):
-        """A copy of the low-res rectified left mask ``m`` with an ellipse over each box (x, y, w, h) of the raw
-        left image cleared (the single-image detector's face ellipse: 0.55 w x 0.75 h about the box centre)."""
+    def _face_pixels(self, near, d, boxes):
+        """0/1 low-res mask of the near pixels that belong to a face within reach, or None: for each face box (raw
+        left image) whose central half is mostly near (a face beyond the gate is not in the near region anyway, and
+        its ellipse must not clip a hand beside it), the near pixels inside its ellipse
+        (``perception.faces.face_ellipse``) that are not clearly nearer than the face (disparity at most
+        ``face_margin`` x the face's median above it: a hand held in front of the face stays)."""
         import cv2
 
-        out = m.copy()
-        c = self.rig.rectify_points("left", [(x + 0.5 * w, y + 0.5 * h) for (x, y, w, h) in boxes]) / float(self.k)
-        for (u, v), (x, y, w, h) in zip(c, boxes):
-            cv2.ellipse(out, (int(round(u)), int(round(v))), (int(round(0.55 * w / self.k)),
-                        int(round(0.75 * h / self.k))), 0, 0, 360, 0, -1)
+        from .perception.faces import face_ellipse
+
+        out = None
+        H, W = near.shape
+        k = float(self.k)
+        for b in boxes:
+            (cx, cy), (ax, ay) = face_ellipse(b)
+            u, v = self.rig.rectify_points("left", [(cx, cy)])[0] / k
+            x, y, w, h = b
+            x0, x1 = max(0, int((u - 0.25 * w / k))), min(W, int(round(u + 0.25 * w / k)) + 1)
+            y0, y1 = max(0, int((v - 0.25 * h / k))), min(H, int(round(v + 0.25 * h / k)) + 1)
+            core = near[y0:y1, x0:x1]
+            if core.size == 0 or cv2.countNonZero(core) < 0.5 * core.size:
+                continue
+            d_face = float(np.median(d[y0:y1, x0:x1][core > 0]))
+            ell = np.zeros_like(near)
+            cv2.ellipse(ell, (int(round(u)), int(round(v))), (int(round(ax / k)), int(round(ay / k))), 0, 0, 360, 1,
+                        -1)
+            face = ell & near & (d <= d_face * (1.0 + self.face_margin)).view(np.uint8)
+            out = face if out is None else out | face
         return out
 
     def _extend_thin(self, ll, rl, ycc_l, d, near, ratio, image=None):

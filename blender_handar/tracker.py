@@ -28,6 +28,7 @@ from .filters import PoseFilter, PoseFilterParams, PostureHysteresis
 from .pose import orient_normal, palm_frame, ray_plane, unrectify_points, vnorm
 from .perception.detector import SMALLER_THAN_FIRST
 from .depthseg import DepthSegmenter, OutlineHand, outline_hands  # noqa: F401  (OutlineHand, outline_hands re-exported)
+from .perception.faces import on_face
 from .perception.features import cc_stats
 from .stereo import StereoRig, StereoSettings, associate, median, stereo_hand
 
@@ -198,13 +199,6 @@ def _order_fingertips(hand, tips3):
     return [tips3[i] for i in idx]
 
 
-def _on_face(hand, faces) -> bool:
-    """The hand's palm centre lies on a face box (the region the single-image detector rejects as a face)."""
-    cx, cy = (float(v) for v in hand.palm_center)
-    return any(fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.3 * fh <= cy <= fy + 1.2 * fh
-               for (fx, fy, fw, fh) in faces)
-
-
 def _rescued(hand) -> int:
     """The track id of a left-view hand the tracker took back for its anchor (:meth:`Tracker._rescue_anchor`),
     else 0."""
@@ -289,14 +283,12 @@ class Tracker:
                 if ms is not None:
                     t_f = time.perf_counter()
                     k = self.segmenter.work_scale
-                    if faces:
-                        ms = (self._cut_faces(ms[0], faces, k), ms[1])
                     if self.settings.split_touching:
                         ms = (self._split_touching(ms[0]), ms[1])
                     hl = [h.scaled(k) for h in self.detectors[0].hands_from_mask(
                         ms[0], palm_hints=self._palm_hints(k)) or []]
-                    if faces:
-                        hl = [h for h in hl if not _on_face(h, faces)]
+                    if faces:  # (cut out of the near region already; no hand is reported on one either)
+                        hl = [h for h in hl if not any(on_face(h.palm_center, b) for b in faces)]
                     self._mask_left = None if self.independent else (ms[0], k, None)
                     hl += self._rescue_anchor(self.detectors[0], hl, k)
                     if self.settings.right_features == "outline":
@@ -380,19 +372,6 @@ class Tracker:
         self._face_age = 0
         timings["segment"] = timings.get("segment", 0.0) + (time.perf_counter() - t0) * 1000.0
         return self._faces
-
-    @staticmethod
-    def _cut_faces(mask, faces, k: float):
-        """The left depth mask (work resolution, ``k`` input px per mask px) without the faces: an ellipse over
-        each face box, as the single-image detector cuts them (a face within reach passes the depth gate and has the
-        hand's colour; merged with a hand behind it, it took the palm circle)."""
-        import cv2
-
-        out = np.array(mask, copy=True)
-        for (x, y, w, h) in faces:
-            c = (int(round((x + 0.5 * w) / k)), int(round((y + 0.5 * h) / k)))
-            cv2.ellipse(out, c, (int(round(0.55 * w / k)), int(round(0.75 * h / k))), 0, 0, 360, 0, -1)
-        return out
 
     def _palm_hints(self, k: float) -> list:
         """The live anchor's last palm centre in left-mask pixels (``k`` input px per mask px), for the detector

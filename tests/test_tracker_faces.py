@@ -9,8 +9,8 @@ import pytest
 
 from blender_handar.calibration import StereoCalibration
 from blender_handar.perception import HandDetector
-from blender_handar.perception.faces import detect_faces
-from blender_handar.tracker import Tracker, TrackerSettings, _on_face
+from blender_handar.perception.faces import detect_faces, face_ellipse, on_face
+from blender_handar.tracker import Tracker, TrackerSettings
 
 W, H, F, B = 640, 480, 600.0, 0.06
 PHOTO = "1528664299.56_pic00124.jpg"      # a pointing hand beside the person's face
@@ -32,8 +32,9 @@ def pair(data_dir):
     faces = detect_faces(img)
     assert faces, "the photo shows a face"
     face = np.zeros((H, W), np.uint8)
-    for (x, y, w, h) in faces:
-        cv2.ellipse(face, (x + w // 2, y + h // 2), (int(0.55 * w), int(0.75 * h)), 0, 0, 360, 255, -1)
+    for b in faces:
+        c, axes = face_ellipse(b)
+        cv2.ellipse(face, c, axes, 0, 0, 360, 255, -1)
     face[hand > 0] = 0
     near = cv2.dilate(np.maximum(hand, face), np.ones((9, 9), np.uint8))
     right = shift(cv2.inpaint(img, near, 5, cv2.INPAINT_TELEA), F * B / 3.0)
@@ -52,12 +53,12 @@ def track(pair, **kw):
 
 def test_without_face_handling_the_near_face_is_read_as_a_hand(pair):
     res = track(pair, face_interval=0)
-    assert any(_on_face(_Pc(h), pair[3]) for h in res.hands)
+    assert any(on_face(h.palm_center_px, b) for h in res.hands for b in pair[3])
 
 
 def test_the_near_face_is_not_a_hand_and_the_hand_is_still_found(pair):
     res = track(pair)
-    assert not any(_on_face(_Pc(h), pair[3]) for h in res.hands)
+    assert not any(on_face(h.palm_center_px, b) for h in res.hands for b in pair[3])
     s = W / 800.0
     inside = [h for h in res.hands if BOX[0] * s <= h.palm_center_px[0] <= BOX[2] * s
               and BOX[1] * s <= h.palm_center_px[1] <= BOX[3] * s]
@@ -79,13 +80,6 @@ def test_faces_are_looked_for_every_interval_pairs(pair):
     assert len(looks) == 3          # pairs 0, 3 and 6
 
 
-class _Pc:
-    """A tracking result's palm centre where _on_face looks for it."""
-
-    def __init__(self, h):
-        self.palm_center = h.palm_center_px
-
-
 def test_the_face_is_out_of_both_masks(pair):
     img, right, cal, faces = pair
 
@@ -105,3 +99,27 @@ def test_the_face_is_out_of_both_masks(pair):
     assert without > 0.5            # the face at 0.65 m passes the depth gate with the hand's colour ...
     assert with_faces < 0.05        # ... and is no longer in the left mask
     assert right_px < 0.8 * right_px0   # nor in the right one (its near region is the left one's, shifted)
+
+
+def test_face_pixels_keep_a_hand_in_front_and_ignore_a_face_beyond_the_gate():
+    from blender_handar.commands.bench import ideal_rig
+    from blender_handar.depthseg import DepthSegmenter
+    from blender_handar.stereo import StereoRig
+
+    seg = DepthSegmenter(StereoRig(ideal_rig(), rectified_input=True))
+    k = seg.k
+    H, W = 480 // k, 640 // k
+    box = (200, 100, 160, 160)                       # a face box in the 640x480 left image
+    near = np.zeros((H, W), np.uint8)
+    d = np.zeros((H, W), np.float32)
+    near[25:65, 50:90] = 1
+    d[25:65, 50:90] = 14.0                           # the face, within reach (0.64 m at 600 px, 60 mm)
+    near[45:65, 60:75] = 1
+    d[45:65, 60:75] = 20.0                           # a hand held in front of it (0.45 m)
+    cut = seg._face_pixels(near, d, [box])
+    assert cut is not None
+    assert cut[30, 55] == 1 and cut[50, 65] == 0     # the face goes, the hand in front of it stays
+    far = near.copy()
+    far[25:65, 50:90] = 0                            # the face beyond the gate: not near at all ...
+    far[45:65, 60:75] = 1                            # ... only a hand beside where it is
+    assert seg._face_pixels(far, d, [box]) is None

@@ -115,14 +115,15 @@ def make_pair(img, mask, z_hand: float, z_wall: float, face=None, z_face: float 
 def face_layer(img, hand):
     """A face within reach: the ellipse around each face OpenCV's Haar cascades find (forehead to chin, a little
     hair) as a 0/255 layer, without the hand's pixels, and the face boxes; (None, []) when the photo shows none."""
-    from blender_handar.perception.faces import detect_faces
+    from blender_handar.perception.faces import detect_faces, face_ellipse
 
     faces = detect_faces(img)
     if not faces:
         return None, []
     m = np.zeros(img.shape[:2], np.uint8)
-    for (x, y, w, h) in faces:
-        cv2.ellipse(m, (x + w // 2, y + int(0.5 * h)), (int(0.55 * w), int(0.75 * h)), 0, 0, 360, 255, -1)
+    for b in faces:
+        c, axes = face_ellipse(b)
+        cv2.ellipse(m, c, axes, 0, 0, 360, 255, -1)
     m[hand > 127] = 0
     return m, faces
 

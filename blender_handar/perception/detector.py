@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from . import posture as _posture
-from .faces import detect_faces
+from .faces import cut_faces, detect_faces, on_face
 from .features import Hand, analyse_mask, cc_stats
 from .skin import EXPOSURE_BELOW, SkinModel, exposed_ycc, shifted_ycc, to_bgr8
 
@@ -338,9 +338,7 @@ class HandDetector:
             m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
         if self.finger_bridge:
             m = self._cut_finger_bridges(m)
-        for (fx, fy, fw, fh) in faces:  # cut faces out so that a hand touching the face survives as a blob
-            cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
-        return m
+        return cut_faces(m, faces)  # cut faces out so that a hand touching the face survives as a blob
 
     def _cut_finger_bridges(self, m01: np.ndarray) -> np.ndarray:
         """Touching hands (a pointing finger on the other palm): in each large blob, a part thinner than
@@ -440,7 +438,7 @@ class HandDetector:
                 return 0.0, "too wide for a hand"
         cx, cy = hand.palm_center
         for (fx, fy, fw, fh) in face_boxes:
-            if fx - 0.1 * fw <= cx <= fx + 1.1 * fw and fy - 0.3 * fh <= cy <= fy + 1.2 * fh:
+            if on_face((cx, cy), (fx, fy, fw, fh)):
                 return 0.0, "face"
             if fx + 0.1 * fw <= cx <= fx + 0.9 * fw and fy + fh <= cy <= fy + 1.9 * fh and hand.extended_fingers < 4:
                 return 0.0, "neck (under a face)"
@@ -604,9 +602,7 @@ class HandDetector:
             # palm disc and segment again (HandyAR's re-learning, within one picture)
             self.skin.learn_person(self._ycc, self._palm_disc(small, hands[0], s), weight=1.0)
             p = self.skin.probability(small, self._ycc)
-            m = self._mask_from_prob(p)
-            for (fx, fy, fw, fh) in faces:
-                cv2.ellipse(m, (fx + fw // 2, fy + fh // 2), (int(fw * 0.55), int(fh * 0.75)), 0, 0, 360, 0, -1)
+            m = cut_faces(self._mask_from_prob(p), faces)
             hands2 = self._hands_from_small_mask(m, s, faces, (w, h))
             if hands2:
                 hands = hands2

@@ -55,3 +55,26 @@ def detect_faces(image: np.ndarray, work_width: int = 320, min_size_frac: float 
     out = [tuple(int(round(v / s)) for v in f) for f in kept]
     out.sort(key=lambda b: -b[2] * b[3])
     return out
+
+
+def face_ellipse(box) -> tuple:
+    """((cx, cy), (ax, ay)) in pixels: the ellipse over a face box (x, y, w, h), forehead to chin with a little
+    hair, that is cut out of skin masks so that a hand touching or near the face survives as a blob of its own."""
+    x, y, w, h = box
+    return (int(x + w // 2), int(y + h // 2)), (int(w * 0.55), int(h * 0.75))
+
+
+def cut_faces(mask: np.ndarray, boxes) -> np.ndarray:
+    """``mask`` (uint8, in place) with :func:`face_ellipse` of each box cleared."""
+    for b in boxes:
+        c, axes = face_ellipse(b)
+        cv2.ellipse(mask, c, axes, 0, 0, 360, 0, -1)
+    return mask
+
+
+def on_face(point, box) -> bool:
+    """The point (a palm centre) lies on the face box's region that the detector rejects as a face (a little
+    wider than the box, from the hairline to the chin)."""
+    x, y, w, h = box
+    u, v = float(point[0]), float(point[1])
+    return x - 0.1 * w <= u <= x + 1.1 * w and y - 0.3 * h <= v <= y + 1.2 * h
