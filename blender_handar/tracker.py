@@ -72,8 +72,8 @@ class TrackerSettings:
     split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
     palm_hint: bool = True           # the anchor's last palm centre guides the detector's palm circle (_palm_hints)
     face_interval: int = 30          # faces (Haar) looked for in the left view every this many pairs (0: never); a
-    #                                  face within reach passes the depth gate: it is cut out of the left mask and no
-    #                                  hand is reported on it (Tracker._look_for_faces)
+    #                                  face within reach passes the depth gate: it is left out of the near region
+    #                                  (DepthSegmenter.masks(exclude=)) and no hand is reported on it
     face_width: int = 160            # ... on a copy this many pixels wide
     face_min: float = 0.2            # ... faces at least this fraction of its width (a face within the gate is bigger)
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
@@ -373,14 +373,18 @@ class Tracker:
         timings["segment"] = timings.get("segment", 0.0) + (time.perf_counter() - t0) * 1000.0
         return self._faces
 
+    def _live(self, tr) -> bool:
+        """The track was seen within the hold time (its last position and pose still stand)."""
+        return tr.last_seen is not None and self._now - tr.last_seen <= self.settings.hold_s
+
     def _palm_hints(self, k: float) -> list:
         """The live anchor's last palm centre in left-mask pixels (``k`` input px per mask px), for the detector
         (``hands_from_mask(palm_hints=)``): where the other hand's fist covers the palm, the fingers held together
         are the widest part and took the palm circle (``TrackerSettings.palm_hint``)."""
         if not self.settings.palm_hint or self.independent:
             return []
-        return [(tr.px[0] / k, tr.px[1] / k) for tr in self.tracks if tr.role == "anchor" and tr.last is not None
-                and tr.last_seen is not None and self._now - tr.last_seen <= self.settings.hold_s]
+        return [(tr.px[0] / k, tr.px[1] / k) for tr in self.tracks
+                if tr.role == "anchor" and tr.last is not None and self._live(tr)]
 
     def _split_touching(self, mask):
         """The left depth mask with touching hands cut apart: while two or more tracks are live but the mask
@@ -390,7 +394,7 @@ class Tracker:
         cut costs ~0.3 ms a pair; the blob count ~0.03)."""
         import cv2
 
-        live = sum(1 for tr in self.tracks if tr.last_seen is not None and self._now - tr.last_seen <= self.settings.hold_s)
+        live = sum(1 for tr in self.tracks if self._live(tr))
         if live < 2:
             return mask
         det = self.detectors[0]
@@ -431,7 +435,7 @@ class Tracker:
         p = np.asarray(hand.palm_center, np.float64)
         best, best_d = None, 2.5 * float(hand.palm_radius)
         for tr in self.tracks:
-            if tr.last is None or tr.last_seen is None or self._now - tr.last_seen > self.settings.hold_s:
+            if tr.last is None or not self._live(tr):
                 continue
             d = float(vnorm(p - np.asarray(tr.px, np.float64)))
             if d < best_d:
@@ -470,9 +474,8 @@ class Tracker:
         before. ``k``: the scale from the detector's reported hands to the left image."""
         if self.independent or not self.tracks:
             return []
-        st = self.settings
-        anchor = next((tr for tr in self.tracks if tr.role == "anchor" and tr.last is not None
-                       and tr.last_seen is not None and self._now - tr.last_seen <= st.hold_s), None)
+        anchor = next((tr for tr in self.tracks if tr.role == "anchor" and tr.last is not None and self._live(tr)),
+                      None)
         if anchor is None or any(self._predict(h) is anchor for h in hl):
             return []
         s = float(getattr(det, "_last_scale", 1.0) or 1.0)
