@@ -9,7 +9,10 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    enters through a border is no wider than it is); when the arm enters through a border, the wide part (at least
    ``PALM_PART`` r wide) farthest from that entry is the palm; without an entry (a sleeve cuts the arm) and with
    two wide parts, the one nearest to the longest finger-like part. Pieces of the mask within ``PIECE_GAP`` r of
-   the hand and 3.5 r of c (fingers cut off by the other hand's finger) are bridged back to it.
+   the hand and 3.5 r of c (fingers cut off by the other hand's finger) are bridged back to it. A caller's
+   ``palm_hint`` (a tracker's last palm centre) overrides the choice when it lies more than ``HINT_JUMP`` r away:
+   the wide part nearest to the hint, within ``HINT_NEAR`` r of it, is the palm (the other hand's fist over the
+   palm leaves the fingers held together as the widest part).
 2. Body = the hand opened with a disc of radius ``OPEN_R`` r: single fingers (about 0.5 r wide) vanish, the palm,
    the forearm and blocks of fingers held together stay. Wrist direction w: towards the arm's entry on the image
    border (the widest run along a border, runs split by holes narrower than ``ENTRY_GAP`` r joined, at least
