@@ -276,7 +276,7 @@ class Tracker:
             hl = hr = None
             self._mask_left = None
             if self.segmenter is not None:
-                faces = self._look_for_faces(left, timings)
+                faces = self._faces_without_hands(self._look_for_faces(left, timings))
                 ms = self.segmenter.masks(left, right, refresh=self.independent or not self._had_hands,
                                           exclude=faces)
                 timings["segment"] = (time.perf_counter() - t0) * 1000.0
@@ -372,6 +372,15 @@ class Tracker:
         self._face_age = 0
         timings["segment"] = timings.get("segment", 0.0) + (time.perf_counter() - t0) * 1000.0
         return self._faces
+
+    def _faces_without_hands(self, faces) -> list:
+        """The face boxes whose central half holds no live track's palm centre: a box there is a hand the cascades
+        took for a face, or a hand held in front of the face - either way cutting it out would cut the hand."""
+        if not faces or not self.tracks:
+            return faces
+        pts = [tr.px for tr in self.tracks if tr.last is not None and self._live(tr)]
+        return [(x, y, w, h) for (x, y, w, h) in faces
+                if not any(x + 0.25 * w <= u <= x + 0.75 * w and y + 0.25 * h <= v <= y + 0.75 * h for (u, v) in pts)]
 
     def _live(self, tr) -> bool:
         """The track was seen within the hold time (its last position and pose still stand)."""

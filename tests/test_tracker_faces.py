@@ -123,3 +123,18 @@ def test_face_pixels_keep_a_hand_in_front_and_ignore_a_face_beyond_the_gate():
     far[25:65, 50:90] = 0                            # the face beyond the gate: not near at all ...
     far[45:65, 60:75] = 1                            # ... only a hand beside where it is
     assert seg._face_pixels(far, d, [box]) is None
+
+
+def test_a_face_box_on_a_tracked_palm_is_not_used():
+    from blender_handar.commands.bench import ideal_rig
+    from blender_handar.tracker import _Track
+
+    tr = Tracker(ideal_rig(), TrackerSettings())
+    tr._now = 1.0
+    t = _Track(1, tr.settings)
+    t.last_seen, t.last, t.px = 0.95, object(), (300.0, 200.0)
+    tr.tracks.append(t)
+    on_hand, elsewhere = (250, 150, 100, 100), (450, 50, 120, 120)
+    assert tr._faces_without_hands([on_hand, elsewhere]) == [elsewhere]
+    t.last_seen = 0.0                                   # not live any more: the box counts again
+    assert tr._faces_without_hands([on_hand, elsewhere]) == [on_hand, elsewhere]
