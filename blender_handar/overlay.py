@@ -51,24 +51,18 @@ def draw_tracking(left_bgr: np.ndarray, row: dict, K, D=None) -> np.ndarray:
         if hand.get("state") != "tracking":
             text += f" ({hand.get('state')})"
         x, y = int(label_at[0]) + 8, int(label_at[1]) - 8
-        cv2.putText(img, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
+        _outlined(img, text, (x, y), colour)
     cv2.putText(img, f"frame {row.get('frame', '?')}", (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
                 cv2.LINE_AA)
     return img
 
 
 def draw_hands(image_bgr, mask, hands, faces=(), rejected=()):
-    """Debug picture: skin mask tinted, hand contours, palm circle (and the finger-search rings), wrist direction,
+    """Debug picture: skin mask (any resolution) tinted, hand contours, palm circle (and the finger-search rings), wrist direction,
     fingertips, label; rejected candidate blobs are outlined in red with the reason."""
     from .perception.features import RING, TIP_MIN
 
-    out = image_bgr.copy()
-    if mask is not None and mask.any():
-        tint = np.zeros_like(out)
-        tint[:, :, 1] = 255
-        sel = mask > 0
-        out[sel] = (0.6 * out[sel] + 0.4 * tint[sel]).astype(np.uint8)
+    out = _tint(image_bgr.copy(), mask)
     sc = max(1, int(round(out.shape[1] / 640)))
     for (x, y, w, h) in faces:
         cv2.rectangle(out, (x, y), (x + w, y + h), (255, 0, 255), 2 * sc)
@@ -93,9 +87,14 @@ def draw_hands(image_bgr, mask, hands, faces=(), rejected=()):
             cv2.circle(out, (int(v[0]), int(v[1])), 4 * sc, (255, 255, 0), -1)
         x, y, w, h = hd.bbox
         label = f"{i}: {hd.posture} {hd.extended_fingers}f {hd.confidence:.2f} {hd.handedness}"
-        cv2.putText(out, label, (x, max(16 * sc, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (0, 0, 0), 3 * sc)
-        cv2.putText(out, label, (x, max(16 * sc, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * sc, (255, 255, 255), sc)
+        _outlined(out, label, (x, max(16 * sc, y - 6)), (255, 255, 255), 0.6 * sc, sc, cv2.LINE_8)
     return out
+
+
+def _outlined(img, text, org, colour, scale: float = 0.5, thickness: int = 1, line=cv2.LINE_AA):
+    """``text`` at ``org`` in ``colour`` over a black outline three times as thick (readable on any image)."""
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3 * thickness, line)
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, colour, thickness, line)
 
 
 def _tint(img, mask, colour=(0, 255, 0), alpha=0.4):
@@ -126,10 +125,8 @@ def draw_tracking_debug(left_bgr, right_bgr, row: dict, debug: dict | None, K, D
 
     left, right = bgr(left_bgr), bgr(right_bgr)
     if debug is not None:
-        ml = debug.get("mask_left")
-        if ml is not None and ml.shape[:2] != left.shape[:2]:
-            ml = cv2.resize(ml, (left.shape[1], left.shape[0]), interpolation=cv2.INTER_NEAREST)
-        left = draw_hands(left, ml, debug.get("hands_left") or [], (), debug.get("rejected_left") or [])
+        left = draw_hands(left, debug.get("mask_left"), debug.get("hands_left") or [], (),
+                          debug.get("rejected_left") or [])
         _tint(right, debug.get("mask_right"))
         for hd in debug.get("hands_right") or []:
             cv2.drawContours(right, [np.asarray(hd.contour).reshape(-1, 1, 2).astype(np.int32)], -1, (0, 255, 255), 2)
@@ -150,9 +147,7 @@ def draw_tracking_debug(left_bgr, right_bgr, row: dict, debug: dict | None, K, D
     if timings:
         text += "  " + "  ".join(f"{k} {float(timings[k]):.1f}" for k in ("segment", "features", "stereo", "pose",
                                                                           "filter", "total") if k in timings) + " ms"
-    y = out.shape[0] - 10
-    cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    _outlined(out, text, (8, out.shape[0] - 10), (255, 255, 255))
     cv2.putText(out, "right view", (left.shape[1] + 8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
                 cv2.LINE_AA)
     return out
