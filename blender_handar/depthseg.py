@@ -385,9 +385,9 @@ class DepthSegmenter:
         for b in boxes:
             (cx, cy), (ax, ay) = face_ellipse(b)
             u, v = self.rig.rectify_points("left", [(cx, cy)])[0] / k
-            x, y, w, h = b
-            x0, x1 = max(0, int((u - 0.25 * w / k))), min(W, int(round(u + 0.25 * w / k)) + 1)
-            y0, y1 = max(0, int((v - 0.25 * h / k))), min(H, int(round(v + 0.25 * h / k)) + 1)
+            w, h = b[2], b[3]
+            x0, x1 = max(0, int(u - 0.25 * w / k)), min(W, int(round(u + 0.25 * w / k)) + 1)
+            y0, y1 = max(0, int(v - 0.25 * h / k)), min(H, int(round(v + 0.25 * h / k)) + 1)
             core = near[y0:y1, x0:x1]
             if core.size == 0 or cv2.countNonZero(core) < 0.5 * core.size:
                 continue
