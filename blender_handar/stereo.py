@@ -70,6 +70,21 @@ class StereoSettings:
     #                                 (other thumbs, or thumb_to_r 0: 0.6 r discs from the tip half way to the
     #                                 centre). With the left depth band (pad_left) the full thumb is in the mask
     #                                 and pulled the plane: sample demo normal 3.4 -> 3.1 deg, static3 3.1 -> 2.9
+    rim_radius_m: float = 0.0       # > 0: the outline is the hand's occluding contour, not its mid-plane: the edge
+    #                                 of a palm or finger is rounded (radius ~ half its thickness), and on a tilted
+    #                                 hand the view ray grazes it in front of the mid-plane on one side and behind
+    #                                 it on the other, which turns an outline plane towards the camera; the samples
+    #                                 are moved onto the mid-plane first (rim_corrected). The synthetic outline
+    #                                 samples' offsets from the true mid-plane regress on this model with a radius
+    #                                 of 9.3-9.5 mm. OFF by default. Measured at 0.009 (bench_tracking, 9 sessions,
+    #                                 tracking mode): palm normal static3 2.9 -> 1.6, held-out static 23 4.1 -> 2.0,
+    #                                 static 1.9 -> 1.2 deg (independent: 7 of 8 sessions better or equal, mean 3.0
+    #                                 -> 2.3), rotation static3 3.0 -> 1.6, held-out demo 31 4.8 -> 4.5; pose rates
+    #                                 equal; but static3's filtered jitter 0.13 -> 0.83 mm (its raw poses flip
+    #                                 between two sample sets, and the correction evened the split), held-out static
+    #                                 41 normal 0.8 -> 1.5 deg, sample centre 4.4 -> 4.8 mm
+    rim_max_turn_deg: float = 10.0  # the corrected plane may turn at most this far from the uncorrected one (the
+    #                                 model's own turn is below ~atan(2 rho / palm width) = 12 deg at grazing views)
     outline_erode_px: int = 0       # matching mask: the outline minus this many working pixels (mixed pixels)
     outline_band: int = 2           # outline samples within this many working pixels of the contour
 
@@ -820,18 +835,129 @@ def fit_disparity_plane(samples, threshold_px: float, iterations: int = 64, rng=
         # smooth (Tukey biweight) refinement over all samples: the consensus set of a hand that is not quite flat
         # flips between near-equal alternatives from one frame to the next (pose jitter); weights that fall off
         # smoothly with the residual make the plane a continuous function of the samples
-        cw = irls * threshold_px
-        for _ in range(3):
-            r = np.abs(A @ coef - z) / cw
-            w = np.where(r < 1.0, (1.0 - r * r) ** 2, 0.0)
-            if np.count_nonzero(w) < 3:
-                break
-            coef = _lsq3(A, z, w)
-        r = A @ coef
-        r -= z
-        new = np.abs(r, out=r) < threshold_px
-        if np.count_nonzero(new) >= 3:
-            inl = new
+        coef, inl = _tukey(A, z, coef, inl, irls * threshold_px, threshold_px)
+    a, b, c = coef
+    return np.array([a, b, c - a * u0 - b * v0]), inl
+
+
+def _tukey(A, z, coef, inl, cw: float, threshold_px: float, rounds: int = 3):
+    """Tukey-biweight refinement (scale ``cw``) of the plane ``coef`` over all rows of ``A`` (centred u, v, 1) and
+    ``z`` (disparities), and the inliers within ``threshold_px`` of the result (``inl`` when fewer than 3)."""
+    for _ in range(rounds):
+        r = np.abs(A @ coef - z) / cw
+        w = np.where(r < 1.0, (1.0 - r * r) ** 2, 0.0)
+        if np.count_nonzero(w) < 3:
+            break
+        coef = _lsq3(A, z, w)
+    r = A @ coef
+    r -= z
+    new = np.abs(r, out=r) < threshold_px
+    if np.count_nonzero(new) >= 3:
+        inl = new
+    return coef, inl
+
+
+def outline_normals(contour_rect, pts, scale: float = 0.5, blur_px: float = 2.0) -> np.ndarray:
+    """Outward unit normals (k, 2) of a closed outline at points ``pts`` (k, 2) on or near it (rectified left
+    pixels): minus the gradient of the filled outline, drawn at ``scale`` and blurred, read at the points (zero where
+    the outline is too far away to have one)."""
+    import cv2
+
+    cnt = np.asarray(contour_rect, np.float64).reshape(-1, 2)
+    pts = np.asarray(pts, np.float64).reshape(-1, 2)
+    out = np.zeros((len(pts), 2))
+    if len(cnt) < 3 or not len(pts):
+        return out
+    pad = int(math.ceil(3 * blur_px)) + 2
+    x0, y0 = np.floor(np.minimum(cnt.min(axis=0), pts.min(axis=0)) * scale).astype(int) - pad
+    x1, y1 = np.ceil(np.maximum(cnt.max(axis=0), pts.max(axis=0)) * scale).astype(int) + pad + 1
+    fill = np.zeros((y1 - y0, x1 - x0), np.float32)
+    poly = np.round((cnt * scale - (x0, y0)) * 4).astype(np.int32).reshape(-1, 1, 2)  # (2 bits of sub-pixel)
+    cv2.fillPoly(fill, [poly], 1.0, cv2.LINE_AA, shift=2)
+    fill = cv2.GaussianBlur(fill, (0, 0), blur_px)
+    gx = cv2.Sobel(fill, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(fill, cv2.CV_32F, 0, 1, ksize=3)
+    q = (pts * scale - (x0, y0)).astype(np.float32).reshape(-1, 1, 2)
+    g = np.column_stack([cv2.remap(gx, q[..., 0], q[..., 1], cv2.INTER_LINEAR).ravel(),
+                         cv2.remap(gy, q[..., 0], q[..., 1], cv2.INTER_LINEAR).ravel()]).astype(np.float64)
+    n = np.hypot(g[:, 0], g[:, 1])
+    ok = n > 1e-4
+    out[ok] = -g[ok] / n[ok, None]
+    return out
+
+
+def rim_corrected(rig: StereoRig, samples, normals_2d, plane, radius_m: float) -> np.ndarray:
+    """Outline samples (k, 3: u, v, d) moved from the hand's occluding contour onto its mid-plane.
+
+    The edge of a palm or finger is rounded, radius ``radius_m`` about an edge line in the mid-plane; its outline
+    in a view is where the view ray w grazes that rounding, at e + rho (cos phi m + sin phi n) with m the outward
+    in-plane direction across the edge (``normals_2d`` lifted onto ``plane``), n the plane normal and (cos phi,
+    sin phi) ~ (n.w, -m.w), cos phi >= 0. A hand facing the camera has n.w ~ +-1 and no offset; tilted, one side's
+    outline lies in front of the mid-plane and the other's behind it, and a plane through the outline turns towards
+    the camera by up to ~atan(2 rho sin(tilt) / palm width) (7 deg for a palm tilted 27 deg). Returns the samples
+    of e (the same order), for fitting the plane again."""
+    S = np.asarray(samples, np.float64).reshape(-1, 3)
+    point, nrm = plane
+    k = float(nrm @ point)
+    uv = S[:, :2]
+
+    def lift(q):  # rectified left pixels -> points on the plane
+        ray = np.column_stack([(q[:, 0] - rig.cx) / rig.f, (q[:, 1] - rig.cy) / rig.fy, np.ones(len(q))])
+        den = ray @ nrm
+        den = np.where(np.abs(den) < 1e-9, 1e-9, den)
+        return ray * (k / den)[:, None]
+
+    X0 = lift(uv)
+    m = lift(uv + normals_2d) - X0
+    m /= np.maximum(np.linalg.norm(m, axis=1), 1e-12)[:, None]
+    w = X0 / np.maximum(np.linalg.norm(X0, axis=1), 1e-12)[:, None]
+    c, s = w @ nrm, -np.einsum("ij,ij->i", m, w)
+    sg = np.where(c < 0, -1.0, 1.0)
+    h = np.maximum(np.hypot(c, s), 1e-12)
+    c, s = c * sg / h, s * sg / h
+    has = np.abs(normals_2d).sum(axis=1) > 0
+    E = rig.triangulate(uv, S[:, 2]) - radius_m * (c[:, None] * m + s[:, None] * nrm[None, :]) * has[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.column_stack([rig.project(E), rig.f * rig.B / E[:, 2] + rig.disparity_offset()])
+    bad = ~np.isfinite(out).all(axis=1) | ~has
+    out[bad] = S[bad]
+    return out
+
+
+def rim_refit(rig: StereoRig, samples, n_outline: int, cnt, fit, settings: StereoSettings, irls: float = 0.0,
+              rounds: int = 2):
+    """The plane ``fit`` (coefficients, inlier mask) of ``samples`` refined with the first ``n_outline`` (the
+    outline's) moved onto the hand's mid-plane by :func:`rim_corrected` (which needs the plane's tilt: the last
+    estimate's, ``rounds`` times). The refinement starts from ``fit`` and is a Tukey-weighted least squares over all
+    samples (scale ``irls`` x the RANSAC threshold, or 5 x), not a new RANSAC: a continuous function of the samples,
+    which keeps the same consensus (a fresh draw picked other ones on sparse outlines, and flickered between frames).
+    Returns ``fit`` itself when the correction is off or fails, or turns the plane more than
+    ``rim_max_turn_deg``."""
+    rho = float(settings.rim_radius_m)
+    if fit is None or rho <= 0 or n_outline < settings.min_plane_points or cnt is None or len(cnt) < 8:
+        return fit
+    first = plane_from_disparity(rig, fit[0])
+    if first is None:
+        return fit
+    S0 = np.asarray(samples, np.float64).reshape(-1, 3)
+    normals = outline_normals(cnt, S0[:n_outline, :2])
+    u0, v0 = S0[:, 0].mean(), S0[:, 1].mean()
+    A = np.column_stack([S0[:, 0] - u0, S0[:, 1] - v0, np.ones(len(S0))])
+    th = settings.plane_ransac_px
+    a, b, c = fit[0]
+    coef, inl, plane = np.array([a, b, c + a * u0 + b * v0]), fit[1], first
+    for _ in range(rounds):
+        S = S0.copy()
+        S[:n_outline] = rim_corrected(rig, S0[:n_outline], normals, plane, rho)
+        A[:, 0], A[:, 1] = S[:, 0] - u0, S[:, 1] - v0
+        coef, inl = _tukey(A, S[:, 2], coef, inl, (irls or 5.0) * th, th)
+        a, b, c = coef
+        plane = plane_from_disparity(rig, (a, b, c - a * u0 - b * v0))
+        if plane is None:
+            return fit
+    if math.degrees(math.acos(min(1.0, abs(float(plane[1] @ first[1]))))) > settings.rim_max_turn_deg \
+            or np.count_nonzero(inl) < settings.min_plane_points:
+        return fit
     a, b, c = coef
     return np.array([a, b, c - a * u0 - b * v0]), inl
 
@@ -1045,6 +1171,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             all_samples = samples
             fit = fit_disparity_plane(samples, settings.plane_ransac_px, irls=irls)
             if fit is not None and fit[1].sum() >= settings.min_plane_points:
+                fit = rim_refit(rig, samples, n_outline, cnt, fit, settings, irls)
                 plane = plane_from_disparity(rig, fit[0])
                 inliers = int(fit[1].sum())
                 outline_share = float(fit[1][:n_outline].sum()) / max(inliers, 1)
@@ -1059,6 +1186,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                         if not sel.all() and sel.sum() >= settings.min_plane_points:
                             fit2 = fit_disparity_plane(all_samples[sel], settings.plane_ransac_px, irls=irls)
                             if fit2 is not None and fit2[1].sum() >= settings.min_plane_points:
+                                fit2 = rim_refit(rig, all_samples[sel], int(sel[:n_outline].sum()), cnt, fit2,
+                                                 settings, irls)
                                 plane = plane_from_disparity(rig, fit2[0])
                                 inliers = int(fit2[1].sum())
                                 samples = all_samples[sel][fit2[1]]
