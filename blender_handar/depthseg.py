@@ -150,6 +150,8 @@ class DepthSegmenter:
         self._cache = None
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
+        self._disp_left = None    # the last full pass's near disparities (low-res px) at work resolution, left view
+        self._lazy = None         # what right_mask() needs when masks(right_view=False) left the right view out
         # colour: the right view's channels scaled onto the left view's before the colour model is back-projected
         # on it (see _right_gain); gains within match_tol of 1 are left alone (a matched pair; the renders measure 0-2.4 %: unchanged)
         self.match_colour = True
@@ -248,25 +250,29 @@ class DepthSegmenter:
         ix, iy = self.inverse[0 if side == "left" else 1]
         return cv2.remap(mask_rect, ix, iy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
-    def masks(self, left, right, refresh: bool = True, exclude=()):
+    def masks(self, left, right, refresh: bool = True, exclude=(), right_view: bool = True):
         """(left mask, right mask) at work resolution, or None when nothing lies within reach.
 
         ``refresh=False`` (tracking, hands found last frame): the disparity map, near region and colour model of
         the last full pass are reused for up to ``interval - 1`` frames (the gate is widened by ``drift_px`` work
         pixels per reused frame for the hands' motion, on every pair alike); only the colour back-projection and the gate run on
-        these pairs (~1/3 of the cost)."""
+        these pairs (~1/3 of the cost). ``right_view=False``: the right mask is None, made only when asked for
+        (:meth:`right_mask`, the same mask); the left hands' disparities come from :meth:`blob_disparity`."""
         import cv2
 
         if not (left.dtype == np.uint8 and left.ndim == 3 and left.shape[2] == 3):
             from .perception.skin import to_bgr8
 
             left, right = to_bgr8(left), to_bgr8(right)
+        self._left_image = left  # (the colour model's table reads it: see handmask.HandMasker.table)
         if (not refresh and self.interval > 1 and self._cache is not None and self.hist is not None
                 and self._age < self.interval - 1):
             self._age += 1
             self.last_cached = True
-            return self._views(left, right, None, None, *self._cache, extra=self._extra())
+            return self._views(left, right, None, None, *self._cache, extra=self._extra(), right_view=right_view)
         self._cache = None
+        self._disp_left = None
+        self._lazy = None
         self._age = 0
         self.last_cached = False
         hl_, hr_ = self._half(left), self._half(right)
@@ -349,6 +355,9 @@ class DepthSegmenter:
         # quarter-pixel steps: 4 d rounded half to even and saturated (d > 0 on near pixels), 0 elsewhere - by
         # OpenCV (np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0) as uint8, the same values, ~15x faster)
         dq = cv2.multiply(cv2.convertScaleAbs(d, alpha=4.0), near)
+        # the near pixels' disparities (the band's too) at work resolution, left view: the hands' depth when the
+        # right view is left out (blob_disparity)
+        self._disp_left = self._to_input("left", np.where(near > 0, d, np.float32(0)).astype(np.float32))
         if band:
             # the band's disparities gate and colour the hands but do not split them: its matching is less sure
             # (a strip of its own, fewer candidates: d <= x), and with them in the split's depth groups the seam
@@ -367,7 +376,45 @@ class DepthSegmenter:
             cache.append((self._to_input(side, cv2.dilate(nm * 255, k3)),
                           cv2.dilate(self._to_input(side, dd), k3) if self.split_depth_px else None))
         self._cache = (ratio, cache)
-        return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra())
+        return self._views(left, right, hl_, hr_, ratio, cache, extra=self._extra(), right_view=right_view)
+
+    def right_mask(self):
+        """The right mask the last ``masks(right_view=False)`` left out (the same as ``masks()`` gives), or None."""
+        if self._lazy is None:
+            return None
+        args = self._lazy
+        self._lazy = None
+        return self._view(*args)
+
+    def blob_disparity(self, contour, center=None, radius: float = 0.0, min_pixels: int = 20):
+        """The full-resolution rectified disparity (with the rig's offset) of a left-mask blob, from the last full
+        pass's disparity map: the median over the near pixels inside ``contour`` ((n, 2) work-resolution pixels of
+        the left mask) - within ``radius`` of ``center`` (the palm disc: a blob with the other hand merged in
+        holds both hands' depths) when that disc holds ``min_pixels`` of them -, or None (no map, or fewer than
+        ``min_pixels`` such pixels)."""
+        import cv2
+
+        D = self._disp_left
+        c = np.asarray(contour, np.int32).reshape(-1, 2)
+        if D is None or len(c) < 3:
+            return None
+        x, y, w, h = cv2.boundingRect(c)
+        H, W = D.shape
+        x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + w), min(H, y + h)
+        if x1 <= x0 or y1 <= y0:
+            return None
+        m = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.fillPoly(m, [c - np.array([x0, y0], np.int32)], 1)
+        sel = (m > 0) & (D[y0:y1, x0:x1] > 0)
+        if center is not None and radius > 0:
+            yy, xx = np.ogrid[y0:y1, x0:x1]
+            disc = sel & ((xx - float(center[0])) ** 2 + (yy - float(center[1])) ** 2 <= float(radius) ** 2)
+            if np.count_nonzero(disc) >= min_pixels:
+                sel = disc
+        v = D[y0:y1, x0:x1][sel]
+        if v.size < min_pixels:
+            return None
+        return float(np.median(v)) * self.k + self.rig.disparity_offset()
 
     def _face_pixels(self, near, d, boxes):
         """0/1 low-res mask of the near pixels that belong to a face within reach, or None: for each face box (raw
@@ -568,44 +615,51 @@ class DepthSegmenter:
         or reused, so that a still hand's mask does not change with the depth refresh cycle (pose jitter)."""
         return (self.interval - 1) * self.drift_px if self.interval > 1 else 0
 
-    def _views(self, left, right, hl_, hr_, ratio, cache, extra: int = 0):
+    def _views(self, left, right, hl_, hr_, ratio, cache, extra: int = 0, right_view: bool = True):
         """Both views' masks: skin colour by the near/far model, gated by the near region. All but the reduction
         to work resolution runs on the gate's bounding box only (with ``roi``; the masks are zero outside it
-        either way, and the same bit for bit), so that work scales with the hands' size, not the image's."""
+        either way, and the same bit for bit), so that work scales with the hands' size, not the image's.
+        ``right_view=False``: the right one is None (kept for :meth:`right_mask`)."""
+        ml = self._view(False, left, hl_, ratio, cache[0], extra)
+        self._lazy = None
+        if not right_view:
+            self._lazy = (True, right, hr_, ratio, cache[1], extra)
+            return ml, None
+        return ml, self._view(True, right, hr_, ratio, cache[1], extra)
+
+    def _view(self, is_right, img, half, ratio, gate_dd, extra):
+        """One view's mask (see :meth:`_views`)."""
         import cv2
 
-        out = []
+        gate0, dd = gate_dd
         g = 5 + 2 * int(extra)
         grow = np.ones((g, g), np.uint8)
         ww, wh = self.work
-        for is_right, img, half, (gate0, dd) in ((False, left, hl_, cache[0]), (True, right, hr_, cache[1])):
-            m = np.zeros((wh, ww), np.uint8)
-            if self.roi:
-                bx, by, bw, bh = cv2.boundingRect(gate0)
-                if bw == 0 or bh == 0:
-                    out.append(m)
-                    continue
-                # the gate's dilation, the closing (which must see the zeros around the mask) and a pixel spare
-                mg = g // 2 + 3
-                x0, y0 = max(0, bx - mg), max(0, by - mg) // 2 * 2      # even rows: see _small
-                x1, y1 = min(ww, bx + bw + mg), min(wh, (by + bh + mg + 1) // 2 * 2)
-            else:
-                x0, y0, x1, y1 = 0, 0, ww, wh
-            gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
-            small = self._small(img, half, (y0, y1), (x0, x1))[:, x0:x1]
-            if is_right:  # the right camera's colours onto the left one's
-                small = _scaled(small, self.right_gain)
-            if self.handmask is not None:  # real-skin colour model + hole filling inside the gate (handmask.py)
-                mc = self.handmask.mask(small, gate, self.hist, left)
-            else:
-                bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
-                mc = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
-                mc = cv2.morphologyEx(mc, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-            if dd is not None:
-                mc = self._split_by_depth(mc, dd[y0:y1, x0:x1], m.size)
-            m[y0:y1, x0:x1] = mc
-            out.append(m)
-        return out[0], out[1]
+        m = np.zeros((wh, ww), np.uint8)
+        if self.roi:
+            bx, by, bw, bh = cv2.boundingRect(gate0)
+            if bw == 0 or bh == 0:
+                return m
+            # the gate's dilation, the closing (which must see the zeros around the mask) and a pixel spare
+            mg = g // 2 + 3
+            x0, y0 = max(0, bx - mg), max(0, by - mg) // 2 * 2      # even rows: see _small
+            x1, y1 = min(ww, bx + bw + mg), min(wh, (by + bh + mg + 1) // 2 * 2)
+        else:
+            x0, y0, x1, y1 = 0, 0, ww, wh
+        gate = cv2.dilate(gate0[y0:y1, x0:x1], grow)
+        small = self._small(img, half, (y0, y1), (x0, x1))[:, x0:x1]
+        if is_right:  # the right camera's colours onto the left one's
+            small = _scaled(small, self.right_gain)
+        if self.handmask is not None:  # real-skin colour model + hole filling inside the gate (handmask.py)
+            mc = self.handmask.mask(small, gate, self.hist, self._left_image)
+        else:
+            bp = cv2.calcBackProject([cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)], [1, 2], ratio, [0, 256, 0, 256], 1)
+            mc = ((bp >= 128) & (gate > 0)).astype(np.uint8) * 255
+            mc = cv2.morphologyEx(mc, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        if dd is not None:
+            mc = self._split_by_depth(mc, dd[y0:y1, x0:x1], m.size)
+        m[y0:y1, x0:x1] = mc
+        return m
 
     def _split_by_depth(self, m, dq, full_size=None):
         """Cut a blob in two where its pixels' disparities form two groups further apart than

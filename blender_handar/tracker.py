@@ -76,10 +76,22 @@ class TrackerSettings:
     #                                  (DepthSegmenter.masks(exclude=)) and no hand is reported on it
     face_width: int = 160            # ... on a copy this many pixels wide
     face_min: float = 0.2            # ... faces at least this fraction of its width (a face within the gate is bigger)
-    right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (blob outline, palm disc
-    #                                  by distance transform: all that association and the dense stereo need;
-    #                                  fingertips take their depth from the dense outline samples) or "full" (the
-    #                                  detector's features on the right view too: ~2x the features cost)
+    right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (the right mask's blob
+    #                                  outlines and palm discs, associated with the left hands by their outlines'
+    #                                  row shifts; fingertips take their depth from the dense outline samples),
+    #                                  "depth" (while at most one hand is tracked: no right mask - each left hand's
+    #                                  disparity is the median of the depth pass's disparity map over its palm disc,
+    #                                  the dense stereo then finds it in the right image itself; else, or when a
+    #                                  blob has no such disparity, as "outline") or "full" (the detector's features
+    #                                  on the right view too). "depth": handar bench +9 % pairs/s (no right colour
+    #                                  mask, outline or association: ~0.6-0.8 ms a pair), bench_real_stereo palm
+    #                                  depth error median 5.6 -> 2.8 mm; NOT the default: the synthetic held-out
+    #                                  static sessions' tracking jitter 0.64 -> 0.91 mm (seed 41), usable 96.7 ->
+    #                                  93.3 % (seed 23) - about what HEAD itself does with its sweep window moved
+    #                                  by 0.75 px (the dense sweep is that sensitive to d0: docs in the report)
+    d0_step_px: float = 1.5          # right_features="depth": the disparity the dense sweep is centred on, rounded
+    #                                  to this step (the outline association's are 1.5-3 px steps); 0: unrounded
+    d0_hold_px: float = 0.0          # ... and kept at the track's last one while within this (px; 0: off)
 
 
 @dataclasses.dataclass
@@ -179,6 +191,7 @@ class _Track:
         self.tips_px = None              # last frame's left-view fingertips and palm radius (px)
         self.tips_ref = None             # ... and those of the first frame of the current still run
         self.spans = collections.deque(maxlen=max(1, int(settings.span_frames)))
+        self.d0 = None                   # the disparity its dense stereo was centred on last (right_features="depth")
 
     def radius_m(self):
         """The hand's metric palm radius from its recent open, unobstructed views (None until seen)."""
@@ -197,6 +210,12 @@ def _order_fingertips(hand, tips3):
         others.sort(key=lambda i: vnorm(pts[i] - t))
         idx = [ti] + others
     return [tips3[i] for i in idx]
+
+
+def _pts_of(hand) -> np.ndarray:
+    """A hand's contour as (n, 2) float64 (input pixels), empty when it has none."""
+    c = getattr(hand, "contour", None)
+    return np.zeros((0, 2)) if c is None else np.asarray(c, np.float64).reshape(-1, 2)
 
 
 def _rescued(hand) -> int:
@@ -274,11 +293,13 @@ class Tracker:
             timings = {}
             t0 = time.perf_counter()
             hl = hr = None
+            depth_pairs = None
             self._mask_left = None
             if self.segmenter is not None:
                 faces = self._faces_without_hands(self._look_for_faces(left, timings))
+                depth_right = self.settings.right_features == "depth"
                 ms = self.segmenter.masks(left, right, refresh=self.independent or not self._had_hands,
-                                          exclude=faces)
+                                          exclude=faces, right_view=not depth_right)
                 timings["segment"] = (time.perf_counter() - t0) * 1000.0
                 if ms is not None:
                     t_f = time.perf_counter()
@@ -291,15 +312,25 @@ class Tracker:
                         hl = [h for h in hl if not any(on_face(h.palm_center, b) for b in faces)]
                     self._mask_left = None if self.independent else (ms[0], k, None)
                     hl += self._rescue_anchor(self.detectors[0], hl, k)
-                    if self.settings.right_features == "outline":
+                    if depth_right and hl and sum(1 for tr in self.tracks if self._live(tr)) <= 1:
+                        # (two hands in view: the right mask - the other hand may be merged into this one's blob)
+                        depth_pairs = self._pairs_from_depth(hl, k)
+                        if depth_pairs is not None:
+                            hr = [p[5] for p in depth_pairs]
+                    if (hl and ms[1] is None and depth_pairs is None) or (self.debug and ms[1] is None):
+                        ms = (ms[0], self.segmenter.right_mask())
+                    if hr is not None:
+                        pass
+                    elif self.settings.right_features in ("outline", "depth"):
                         hr = [h.scaled(k) for h in outline_hands(ms[1])] if hl else []
                     else:
                         hr = [h.scaled(k) for h in self.detectors[1].hands_from_mask(ms[1]) or []]
                     timings["features"] = (time.perf_counter() - t_f) * 1000.0
-                    if not hl or not hr:
+                    if not hl or (not hr and depth_pairs is None):
                         hl = hr = None
             depth_masks = None if hl is None else (ms[0], ms[1], k)
             if hl is None:  # colour-only perception (also when nothing near was found)
+                depth_pairs = None
                 hl = self._detect(0, left, timings)
                 hl += self._rescue_anchor(self.detectors[0], hl, 1.0)
                 hr = self._detect(1, right, timings)
@@ -310,7 +341,19 @@ class Tracker:
             prevs = [self._predict(h) for h in hl]  # the tracks these hands most likely continue
             expected = [None if p is None or p.position is None else
                         self.rig.depth_to_disparity(float((self.rig.R1 @ p.position)[2])) for p in prevs]
-            pairs = associate(self.rig, hl, hr, self.settings.stereo, expected=expected)
+            if depth_pairs is not None:  # each left hand with its own disparity (no right mask)
+                pairs = []
+                for i, j, pl, pr, d0, _ in depth_pairs:
+                    prev = prevs[i]
+                    if prev is not None and prev.d0 is not None and abs(d0 - prev.d0) <= self.settings.d0_hold_px:
+                        # the dense stereo's search window stays where it was while the depth map's disparity
+                        # moves less than this: its disparity steps (and the samples at the window's ends) then do
+                        # not change with the depth map's refresh cycle (a still hand: pose jitter)
+                        pr = pr + (d0 - prev.d0) * np.array([1.0, 0.0])
+                        d0 = prev.d0
+                    pairs.append((i, j, pl, pr, d0))
+            else:
+                pairs = associate(self.rig, hl, hr, self.settings.stereo, expected=expected)
             self._mask_left = None
             t_rect = 0.0
             for i, j, pl, pr, d0 in pairs:
@@ -322,6 +365,8 @@ class Tracker:
                                  else self.rig.R1 @ prev.position,
                                  anchor=prev is not None and prev.role == "anchor",
                                  span_limit_m=self._span_limit(prev, hl[i]))
+                if prev is not None and depth_pairs is not None:
+                    prev.d0 = d0
                 if sh is not None and prev is not None and self.settings.span_frames:
                     if sh.span_m is not None:
                         prev.spans.append(float(sh.span_m))
@@ -352,6 +397,36 @@ class Tracker:
             timings.update({"rectify": t_rect, "stereo": (t2 - t1) * 1000.0, "pose": (t3 - t2) * 1000.0,
                             "filter": (t4 - t3) * 1000.0, "total": (t4 - t0) * 1000.0})
             return FrameResult(frame=int(frame), time=float(t), hands=hands, timings=timings)
+
+    def _pairs_from_depth(self, hl, k: float):
+        """``right_features="depth"``: each left hand (input pixels; ``k`` input px per mask px) paired with its
+        own disparity - the median of the depth pass's disparity map over its blob (DepthSegmenter.blob_disparity)
+        - as (i, i, palm_left_rect, palm_right_rect, disparity, right stand-in) with the right view's palm centre
+        that disparity along the row; hands outside the depth gate are left out. None when a hand has no such
+        disparity (then the right mask is made and associated as in "outline"). The stand-in (an OutlineHand: the
+        left outline moved by the disparity, in input pixels - exact for rectified input) is for overlays: the
+        dense stereo matches the hand in the right image itself."""
+        rig, st = self.rig, self.settings.stereo
+        d_lo, d_hi = rig.depth_to_disparity(st.z_max_m), rig.depth_to_disparity(st.z_min_m)
+        Lc = rig.rectify_points("left", [h.palm_center for h in hl])
+        out = []
+        for i, h in enumerate(hl):
+            c = _pts_of(h)
+            d = self.segmenter.blob_disparity(c / k, np.asarray(h.palm_center, np.float64) / k,
+                                              float(h.palm_radius) / k) if len(c) >= 3 else None
+            if d is None:
+                return None
+            if not d_lo * 0.9 <= d <= d_hi * 1.1:
+                continue
+            if self.settings.d0_step_px > 0:  # (the dense sweep's result moves with its window's phase: see d0_step_px)
+                d = round(d / self.settings.d0_step_px) * self.settings.d0_step_px
+            pr = np.array([Lc[i, 0] - d, Lc[i, 1]])
+            dx = np.array([d, 0.0])
+            x, y, w, hh = h.bbox
+            stand_in = OutlineHand(np.round(c - dx).astype(np.int32), (int(round(x - d)), y, w, hh), float(h.area),
+                                   (float(h.palm_center[0] - d), float(h.palm_center[1])), float(h.palm_radius))
+            out.append((i, i, Lc[i], pr, float(d), stand_in))
+        return out
 
     def _look_for_faces(self, left, timings) -> list:
         """Face boxes in the left image (OpenCV's Haar cascades, perception.faces, on a copy ``face_width`` px wide,

@@ -25,6 +25,8 @@ def add_arguments(parser):
     parser.add_argument("--profile", type=int, default=0, metavar="N", help="also run the sequence once under "
                         "cProfile and print its N most expensive functions (own time, with their cumulative time) "
                         "to stderr: where the milliseconds go, beyond the stages")
+    parser.add_argument("--right-features", choices=("outline", "depth", "full"), default=None,
+                        help="TrackerSettings.right_features for the run (default: the tracker's own default)")
     parser.add_argument("--repeat", type=int, default=1, help="time the sequence this many times (fresh tracker "
                         "each) and report the fastest run: on a shared machine the other processes only ever slow a "
                         "run down (default 1)")
@@ -220,7 +222,14 @@ def run(args) -> int:
     import os
 
     load0 = os.getloadavg()
-    runs = [_time_run(Tracker(calib, TrackerSettings()), pairs, args.frames, args.warmup)
+
+    def settings():
+        st = TrackerSettings()
+        if args.right_features:
+            st.right_features = args.right_features
+        return st
+
+    runs = [_time_run(Tracker(calib, settings()), pairs, args.frames, args.warmup)
             for _ in range(args.repeat)]
     best = min(runs, key=lambda r: float(np.mean(r["totals"])))        # the least disturbed run (wall)
     cpu_best = min(float(np.mean(r["cpus"])) for r in runs)
@@ -235,6 +244,7 @@ def run(args) -> int:
     share = {s: mean[s] / max(total_mean, 1e-9) for s in stages}
     stage_cpu = {s: share[s] * cpu_mean for s in stages}
     out = {"source": source, "image_size": [w, h], "frames": args.frames, "threads": cv2.getNumThreads(),
+           "right_features": settings().right_features,
            "stage_ms_median": med, "stage_ms_mean": mean, "total_ms_mean": total_mean,
            "total_ms_median": float(np.median(totals)), "pairs_per_second": 1000.0 / total_mean,
            "pose_rate": best["found"] / args.frames, "cpu_ms_mean": cpu_mean,
@@ -245,7 +255,7 @@ def run(args) -> int:
            "pairs_per_cpu_second_best": 1000.0 / cpu_best,
            "load_average": [round(v, 2) for v in load0], "depth_split": _depth_split(best)}
     if args.profile > 0:
-        out["profile"] = _profile(Tracker(calib, TrackerSettings()), pairs, args.frames, args.warmup, args.profile)
+        out["profile"] = _profile(Tracker(calib, settings()), pairs, args.frames, args.warmup, args.profile)
     if args.json:
         print(json.dumps(out))
     else:
