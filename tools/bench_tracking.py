@@ -175,6 +175,50 @@ def fmt(s, key="median"):
     return "-" if s is None else f"{s[key]:.1f}"
 
 
+TARGETS = (  # (label, key, statistic, target, higher is better): issue 5
+    ("pose rate %", "pose_rate", None, 0.98, True),
+    ("usable pose rate % (<= 25 mm, 15 deg)", "usable_pose_rate", None, 0.98, True),
+    ("centre median mm", "center_mm", "median", 5.0, False),
+    ("centre p95 mm", "center_mm", "p95", 15.0, False),
+    ("normal median deg", "normal_deg", "median", 3.0, False),
+    ("normal p95 deg", "normal_deg", "p95", 8.0, False),
+    ("rotation median deg", "rotation_deg", "median", 4.0, False),
+    ("fingertips median mm", "fingertip_mm", "median", 8.0, False),
+)
+
+
+def summary(report) -> str:
+    """Across the sessions, per mode: the mean and median of each session's figure and how many sessions meet the
+    issue's target (one session's figure moves with noise - e.g. a sub-pixel shift of the stereo search window -
+    so an A/B decision is better taken on these over many sessions), and the static sessions' filtered jitter."""
+    lines = ["", "### Summary over the sessions (per-session figures: mean / median, sessions meeting the target)", "",
+             "| figure | target | independent | tracking |", "|---|---|---|---|"]
+    for label, key, stat, target, higher in TARGETS:
+        cells = []
+        for mode in ("independent", "tracking"):
+            vals = []
+            for e in report:
+                v = e[mode].get(key)
+                v = v if stat is None else (None if v is None else v[stat])
+                if v is not None:
+                    vals.append(100 * v if stat is None else v)
+            t = 100 * target if stat is None else target
+            if not vals:
+                cells.append("-")
+                continue
+            ok = sum((v >= t) if higher else (v <= t) for v in vals)
+            cells.append(f"{np.mean(vals):.2f} / {np.median(vals):.2f}, {ok} of {len(vals)}")
+        lines.append(f"| {label} | {'>=' if higher else '<='} {100 * target if stat is None else target:g} | "
+                     f"{cells[0]} | {cells[1]} |")
+    jit = [e["jitter_filtered"] for e in report if e.get("preset") == "static" and e.get("jitter_filtered")]
+    if jit:
+        mm = [j["position_mm_rms"] for j in jit]
+        dg = [j["rotation_deg_rms"] for j in jit]
+        lines.append(f"| static jitter filtered mm / deg | <= 0.5 / 0.3 | - | {np.mean(mm):.2f} / {np.mean(dg):.2f} "
+                     f"mean, {sum(a <= 0.5 and b <= 0.3 for a, b in zip(mm, dg))} of {len(jit)} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sessions", nargs="+")
@@ -245,6 +289,7 @@ def main(argv=None):
         ls = "-" if not lag else f"{lag['filtered']:.0f}"
         sp = "-" if not lag or lag.get("mean_speed_m_s") is None else f"{lag['mean_speed_m_s']:.2f}"
         print(f"| {Path(e['session']).name} | {e['preset']} | {js(jr)} | {js(jf)} | {ls} | {sp} |")
+    print(summary(report))
     for e in report:
         if e.get("per_frame"):
             print(f"\n### Per frame, tracking: {e['session']}\n")
