@@ -157,6 +157,8 @@ class DepthSegmenter:
         self.match_colour = True
         self.match_tol = 0.05
         self.right_gain = None
+        self.gain_every = 3       # tracking: the gains re-measured on every this many full passes (see masks)
+        self._gain_age = 0
         self.last_tips = 0        # low-res pixels the last full pass added by _extend_thin
         self.roi = True           # colour and gate on the gate's bounding box only (False: the whole frame, same masks)
         # real-skin hand masks inside the gate (handmask.HandMasker: the near/far ratio's mask, grown by the learnt
@@ -281,10 +283,14 @@ class DepthSegmenter:
         # the last pass's gains first (a rig's cameras do not change from pair to pair), SGBM once more only
         # when the residual is beyond match_tol (the first pair, or the exposure changed)
         gain = self.right_gain
+        # ... measured on every pass without tracked hands (``refresh``) and on every ``gain_every``-th tracking
+        # pass (~0.35 ms a measurement; an exposure change is then followed within ~gain_every x interval pairs)
+        measure = refresh or self.hist is None or self.gain_every <= 1 or self._gain_age + 1 >= self.gain_every
+        self._gain_age = 0 if measure else self._gain_age + 1
         for attempt in range(2):
             rl = _scaled(rl0, gain)
             d, band = self._disparity(ll, rl)
-            g = self._right_gain(ll, rl, d)
+            g = self._right_gain(ll, rl, d) if measure else None
             if g is not None:
                 gain = g if gain is None else (gain * g).astype(np.float32)
             if g is None or attempt == 1:

@@ -97,3 +97,27 @@ def test_depth_right_features_step_rounds_the_disparity(seq):
         trm.stereo_hand = orig
     assert seen and all(abs(d / 1.5 - round(d / 1.5)) < 1e-9 for d in seen)
     assert all(60.0 < d < 120.0 for d in seen) and not math.isnan(seen[0])
+
+
+def test_right_gains_are_remeasured_every_gain_every_tracking_pass(seq):
+    # tracking passes (refresh=False) measure the right camera's gains on the first pass and then on every
+    # gain_every-th; passes without tracked hands (refresh=True) always: a gain change is followed within them
+    cal, frames = seq
+    left, right, _, _ = frames[0]
+    dark = cv2.convertScaleAbs(right, alpha=0.7)
+    seg = DepthSegmenter(StereoRig(cal))
+    seg.interval, seg.gain_every = 1, 3
+    calls = []
+    orig = seg._right_gain
+    seg._right_gain = lambda *a: calls.append(1) or orig(*a)
+    seg.masks(left, dark, refresh=False)
+    assert len(calls) >= 1 and seg.right_gain is not None and abs(float(seg.right_gain[1]) - 1 / 0.7) < 0.05
+    n = len(calls)
+    seg.masks(left, right, refresh=False)
+    seg.masks(left, right, refresh=False)
+    assert len(calls) == n and seg.right_gain is not None     # two passes on the last gains
+    seg.masks(left, right, refresh=False)                      # the third: measured, back to matched cameras
+    assert len(calls) > n and seg.right_gain is None
+    n = len(calls)
+    seg.masks(left, dark, refresh=True)                        # no tracked hands: measured on every pass
+    assert len(calls) > n and seg.right_gain is not None
