@@ -71,7 +71,7 @@ class TrackerSettings:
     #                                  hands are tracked (every pair when none are, or in independent mode)
     split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
     palm_hint: bool = True           # the anchor's last palm centre guides the detector's palm circle (_palm_hints)
-    face_interval: int = 30          # faces (Haar) looked for in the left view every this many pairs (0: never); a
+    face_interval: int = 60          # faces (Haar) looked for in the left view every this many pairs (0: never); a
     #                                  face within reach passes the depth gate: it is left out of the near region
     #                                  (DepthSegmenter.masks(exclude=)) and no hand is reported on it
     face_width: int = 160            # ... on a copy this many pixels wide
