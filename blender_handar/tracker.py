@@ -79,7 +79,7 @@ class TrackerSettings:
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (the right mask's blob
     #                                  outlines and palm discs, associated with the left hands by their outlines'
     #                                  row shifts; fingertips take their depth from the dense outline samples),
-    #                                  "depth" (while at most one hand is tracked: no right mask - each left hand's
+    #                                  "depth" (one hand seen, at most one tracked: no right mask - the left hand's
     #                                  disparity is the median of the depth pass's disparity map over its palm disc,
     #                                  the dense stereo then finds it in the right image itself; else, or when a
     #                                  blob has no such disparity, as "outline") or "full" (the detector's features
@@ -312,7 +312,7 @@ class Tracker:
                         hl = [h for h in hl if not any(on_face(h.palm_center, b) for b in faces)]
                     self._mask_left = None if self.independent else (ms[0], k, None)
                     hl += self._rescue_anchor(self.detectors[0], hl, k)
-                    if depth_right and hl and sum(1 for tr in self.tracks if self._live(tr)) <= 1:
+                    if depth_right and len(hl) == 1 and sum(1 for tr in self.tracks if self._live(tr)) <= 1:
                         # (two hands in view: the right mask - the other hand may be merged into this one's blob)
                         depth_pairs = self._pairs_from_depth(hl, k)
                         if depth_pairs is not None:
