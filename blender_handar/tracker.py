@@ -39,6 +39,8 @@ class TrackerSettings:
     palm_faces_camera: bool = True   # the anchor's palm faces the camera (looking at your own palm)
     hold_s: float = 0.25             # a lost hand's last pose is held this long ("held") ...
     forget_s: float = 1.0            # ... then reported "lost" (pose null) until this long, then dropped
+    anchor_claim_s: float = 1.0      # a lost anchor seen again keeps the other hand from taking its role for this
+    #                                  long after it was last open (0: off)
     match_gate_m: float = 0.15       # identity: a detection within this distance of a track's last position
     posture_switch_cost_m: float = 0.05  # identity: extra cost of a detection whose posture differs from a track's
     posture_enter_frames: int = 3    # hysteresis: a new posture must be seen this many frames in a row
@@ -753,6 +755,16 @@ class Tracker:
             if cands is None or not cands:
                 cands = [tr for tr in self.tracks if id(tr) in seen and tr.posture == "open"
                          and seen[id(tr)].pose is not None]
+            if st.anchor_claim_s > 0:
+                # the anchor keeps its role while visible: one that lost it moments ago (out of sight for longer
+                # than the hold time) and is seen again, not yet open (fingers behind the other hand, or closing),
+                # still claims it - the other hand does not take the content over until the anchor has been away
+                # or closed for anchor_claim_s since it was last open (held-out demo seed 64 frames 42-: the
+                # pointer's fist read open took the content 134 mm away)
+                former = [tr for tr in self.tracks if tr.was_anchor and id(tr) in seen
+                          and t - tr.last_open <= st.anchor_claim_s]
+                if former:
+                    cands = [tr for tr in cands if tr in former]
             if cands:
                 anchor = min(cands, key=self._anchor_preference)
                 anchor.role = "anchor"

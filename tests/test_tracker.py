@@ -475,3 +475,21 @@ def test_anchor_dropped_as_smaller_than_the_pointer_is_taken_back_when_its_pose_
         assert res[k].pointer is not None and res[k].pointer.id != a.id
     assert res[6].anchor.state == "held"   # the 40 px palm: not consistent with the last pose
     assert res[7].anchor.state == "held"   # rejected on its own: not taken back
+
+
+def test_a_lost_anchor_seen_again_closed_keeps_the_other_hand_from_taking_its_role():
+    cal = ideal_rig()
+    a_l, a_r, _ = hands_at(cal, [-0.08, 0.0, 0.45])                     # the anchor, open
+    g_l, g_r, _ = hands_at(cal, [-0.08, 0.0, 0.45], posture="grab")      # ... seen again closed
+    p_l, p_r, _ = hands_at(cal, [0.09, 0.02, 0.40], posture="point")     # the other hand pointing
+    o_l, o_r, _ = hands_at(cal, [0.09, 0.02, 0.40])                      # ... then read open
+    # open, closing (read grab from the 3rd frame on), out of sight for 1/3 s, back closed while the other opens
+    script_l = [[a_l, p_l]] * 4 + [[g_l, p_l]] * 4 + [[p_l]] * 10 + [[g_l, o_l]] * 8
+    script_r = [[a_r, p_r]] * 4 + [[g_r, p_r]] * 4 + [[p_r]] * 10 + [[g_r, o_r]] * 8
+    for claim, other_takes_over in ((1.0, False), (0.0, True)):
+        tr = make_tracker(script_l, script_r, anchor_claim_s=claim)
+        res = [tr.process(FLAT, FLAT, i / FPS) for i in range(len(script_l))]
+        first = res[0].anchor.id
+        assert res[17].anchor is None or res[17].anchor.state == "lost"   # out of sight beyond the hold time
+        took = [r.anchor is not None and r.anchor.id != first and r.anchor.state == "tracking" for r in res[18:]]
+        assert any(took) == other_takes_over
