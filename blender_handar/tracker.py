@@ -85,12 +85,13 @@ class TrackerSettings:
     #                                  disparity is the median of the depth pass's disparity map over its palm disc,
     #                                  the dense stereo then finds it in the right image itself; else, or when a
     #                                  blob has no such disparity, as "outline") or "full" (the detector's features
-    #                                  on the right view too). "depth": handar bench +9 % pairs/s (no right colour
-    #                                  mask, outline or association: ~0.6-0.8 ms a pair), bench_real_stereo palm
-    #                                  depth error median 5.6 -> 2.8 mm; NOT the default: the synthetic held-out
-    #                                  static sessions' tracking jitter 0.64 -> 0.91 mm (seed 41), usable 96.7 ->
-    #                                  93.3 % (seed 23) - about what HEAD itself does with its sweep window moved
-    #                                  by 0.75 px (the dense sweep is that sensitive to d0: docs in the report)
+    #                                  on the right view too). "depth": handar bench +8-11 % pairs per CPU second
+    #                                  (no right colour mask, outline or association: ~0.6-0.8 ms a pair),
+    #                                  bench_real_stereo palm depth error median 5.6 -> 2.8 mm; NOT the default: the
+    #                                  synthetic held-out static sessions' tracking jitter 0.64 -> 0.91 mm (seed 41),
+    #                                  usable 96.7 -> 93.3 % (seed 23) - about what the outline path itself does
+    #                                  with its sweep window moved by 0.75 px (the dense sweep's k x k block phase
+    #                                  follows d0; commit 6f1c5a5)
     d0_step_px: float = 1.5          # right_features="depth": the disparity the dense sweep is centred on, rounded
     #                                  to this step (the outline association's are 1.5-3 px steps); 0: unrounded
     d0_hold_px: float = 0.0          # ... and kept at the track's last one while within this (px; 0: off)
@@ -321,11 +322,9 @@ class Tracker:
                             hr = [p[5] for p in depth_pairs]
                     if (hl and ms[1] is None and depth_pairs is None) or (self.debug and ms[1] is None):
                         ms = (ms[0], self.segmenter.right_mask())
-                    if hr is not None:
-                        pass
-                    elif self.settings.right_features in ("outline", "depth"):
+                    if hr is None and self.settings.right_features in ("outline", "depth"):
                         hr = [h.scaled(k) for h in outline_hands(ms[1])] if hl else []
-                    else:
+                    elif hr is None:
                         hr = [h.scaled(k) for h in self.detectors[1].hands_from_mask(ms[1]) or []]
                     timings["features"] = (time.perf_counter() - t_f) * 1000.0
                     if not hl or (not hr and depth_pairs is None):
