@@ -9,6 +9,13 @@ against everything away from them re-segments the hands (two passes), and the re
 when it is still the same hands (>= 60 % of their pixels kept, at most 2.5x the area, every palm within a palm
 radius of a first-look palm). A confident first look is kept as it is (measured: re-learning every picture loses
 real photos whose thin fingers carry mixed colours at work resolution).
+
+When no look found a hand, a wall of skin colour may have hidden it (a beige or peach wall, a wooden door: the
+chroma model suppresses the picture's dominant colour, and with it a hand a few chroma levels away; the grey-world
+shift of a skin-coloured picture turns the hand grey). The wall look (:meth:`HandDetector._wall_look`) models the
+picture's uniform regions finely in (Y, Cr, Cb) (:func:`.skin.uniform_wall`), takes them out, and segments the rest
+by the learnt chroma model on the picture's own chroma. It runs only when nothing was found (never on the 24 real
+photos, which keep their first look and their speed).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import numpy as np
 from . import posture as _posture
 from .faces import cut_faces, detect_faces, on_face
 from .features import Hand, analyse_mask, cc_stats
-from .skin import EXPOSURE_BELOW, SkinModel, exposed_ycc, shifted_ycc, to_bgr8
+from .skin import EXPOSURE_BELOW, SkinModel, exposed_ycc, normalise_exposure, shifted_ycc, to_bgr8, uniform_wall
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
@@ -41,6 +48,17 @@ RELEARN_AREA = (0.6, 2.5)  # re-learnt hands must keep >= [0] of the first look'
 RELEARN_MOVE = 1.0  # x palm radius: how far a re-learnt palm centre may lie from the first look's
 RELEARN_Y = 5     # luminance bits dropped for the re-learnt (Y, Cr, Cb) histograms (8 levels of Y; Cr, Cb >> 3)
 BRIDGE_WIDTH = 5   # work-resolution px: skin-coloured parts thinner than this that join two solid pieces are cut
+WALL_LOOK = True   # no hand found: one more look with the picture's dominant uniform regions (skin.uniform_wall)
+# taken out and the learnt chroma model on the picture's own chroma (no grey-world shift, no image suppression)
+# (at the seed threshold of the first look: a second try at half of it found more synthetic hands, none counted
+# right, and added false hands on the backlit real photos)
+WALL_MIN_SCORE = 0.6  # a wall-look hand must be clearly hand-like (score) ...
+WALL_MAX_FRAG = 0.1  # ... and stand alone: other candidate pixels around it at most this x its area (with the wall
+# taken out a hand stands alone; a textured wall leaves many fragments, and a blob among them is not a hand -
+# measured on synthetic textured walls: hands 0.00-0.03, false blobs 0.16-0.33)
+WALL_MAX_BORDER = 5.0  # ... and meet the picture's border over at most this x its palm radius (an arm crosses the
+# border over ~2-3 palm radii; a lit patch of the wall the Gaussian missed runs along it)
+WALL_EDGE = 12  # chroma levels: the 3x3 chroma range above which a pixel is a mixed edge pixel (see _wall_look)
 
 
 _WHOLE = np.zeros(0, np.float32)   # (cut_bridges' marker: work on the mask as given, do not crop it again)
@@ -199,6 +217,7 @@ class HandDetector:
         self.finger_bridge = FINGER_BRIDGE  # 0: keep touching hands as one blob
         self.bridge_width = BRIDGE_WIDTH  # 0: do not cut thin strands between solid skin pieces
         self.exposure = True  # normalise the exposure of under-exposed pictures before the chroma model
+        self.wall_look = WALL_LOOK  # nothing found: look again with the picture's uniform walls taken out
         self._exposure_gamma = 1.0  # tone-curve exponent used on the last picture (1.0: well exposed, untouched)
         self._frame = 0
         self._gray = None
@@ -560,9 +579,14 @@ class HandDetector:
             # mean up) may still be too dark for the chroma model - look once more with the exposure normalised
             if float(self._gray[::8, ::8].mean()) < DIM_RETRY_BELOW:   # (_look's grey of ``small``)
                 hands, small, s, faces, _ = self._look(bgr, (w, h), DIM_RETRY_BELOW)
+        walled = False
+        if self.wall_look and not hands:
+            more = self._wall_look(small, s, faces, (w, h))
+            if more:
+                hands, walled = more, True
         self.last_timings = {"segment": (t1 - t0) * 1000.0, "features": (time.perf_counter() - t1) * 1000.0}
         self.last_faces = [tuple(int(round(v / s)) for v in f) for f in faces]
-        if self.adapt and hands:
+        if self.adapt and hands and not walled:
             self._learn_from_palm(small, hands[0], s)
         self._frame += 1
         return hands
@@ -607,6 +631,40 @@ class HandDetector:
             if hands2:
                 hands = hands2
         return hands, small, s, faces, t1
+
+    def _border_contact(self, hand: Hand) -> int:
+        """Pixels of the hand's blob (``_last_lab``, work resolution) on the picture's border."""
+        lab, j = self._last_lab, hand.details.get("blob")
+        if j is None:
+            return 0
+        return int(np.count_nonzero(lab[0] == j) + np.count_nonzero(lab[-1] == j)
+                   + np.count_nonzero(lab[1:-1, 0] == j) + np.count_nonzero(lab[1:-1, -1] == j))
+
+    def _wall_look(self, small: np.ndarray, s: float, faces: list, full_wh) -> list:
+        """Hands in front of a wall of skin colour (see skin.uniform_wall): the wall's pixels are taken out and the
+        rest is segmented by the learnt chroma model on the picture's own chroma - no grey-world shift (a skin-
+        coloured wall pulls the grey point towards skin, which turns the hand grey) and no suppression of the
+        picture's dominant colour (the hand shares it within the histograms' resolution). Only clearly hand-like
+        blobs that stand alone are kept; [] when the picture has no dominant uniform region."""
+        ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
+        if self._exposure_gamma < 0.995:
+            ycc = normalise_exposure(ycc, self._exposure_gamma)
+        wall = uniform_wall(ycc)
+        if wall is None:
+            return []
+        p = cv2.bitwise_and(self.skin.generic_probability(ycc), cv2.bitwise_not(wall[0]))
+        if WALL_EDGE > 0:
+            # pixels on a strong chroma edge (the wall against a red box: mixed colours, skin-like) are not skin;
+            # the hand's own border against a wall of nearly its colour is a weak edge and stays
+            g = cv2.morphologyEx(ycc, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+            p = cv2.bitwise_and(p, cv2.inRange(g, (0, 0, 0), (255, WALL_EDGE, WALL_EDGE)))   # (255: no strong edge)
+        cand, lab = self.last_candidates, getattr(self, "_last_lab", None)
+        hands = [hd for hd in self._hands_from_small_mask(self._candidate_mask(p, faces), s, faces, full_wh)
+                 if hd.score >= WALL_MIN_SCORE and hd.details.get("frag", 0.0) <= WALL_MAX_FRAG
+                 and self._border_contact(hd) <= WALL_MAX_BORDER * hd.palm_radius * s]
+        if not hands:
+            self.last_candidates, self._last_lab = cand, lab
+        return hands
 
     def _relearn_hands(self, hands: list, s: float, faces: list, full_wh) -> list:
         lab = self._last_lab

@@ -273,6 +273,18 @@ class SkinModel:
         post = ps / (ps + (1 - self.prior) * n + 1e-12)
         return (post * 255.0).astype(np.float32)
 
+    def generic_probability(self, ycc: np.ndarray) -> np.ndarray:
+        """Like :meth:`probability` of ``ycc`` but without this picture's own colours in the non-skin side (the
+        learnt skin / person and non-skin histograms only): for pixels another model already took the background
+        out of (:func:`uniform_wall`)."""
+        s = self.generic_skin
+        if self.person is not None:
+            s = (1 - self.person_weight) * s + self.person_weight * self.person
+        ps = self.prior * s
+        table = (ps / (ps + (1 - self.prior) * self.generic_non + 1e-12) * 255.0).astype(np.float32)
+        p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
+        return cv2.bitwise_and(p, cv2.inRange(ycc, (25, 0, 0), (252, 255, 255)))
+
     def probability(self, bgr: np.ndarray, ycc: np.ndarray | None = None) -> np.ndarray:
         if ycc is None:
             ycc = shifted_ycc(bgr)
@@ -280,3 +292,96 @@ class SkinModel:
         p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
         # no chroma in black or blown-out pixels (Y < 25 or Y > 252)
         return cv2.bitwise_and(p, cv2.inRange(ycc, (25, 0, 0), (252, 255, 255)))
+
+
+# A uniform wall, door or floor whose colour is a skin colour (beige, peach, orange, wood): the chroma model above
+# cannot tell it from the hand (a few chroma levels apart, below the histograms' resolution, and the grey-world shift
+# turns a skin-coloured picture's skin into grey). :func:`uniform_wall` models the picture's dominant uniform regions
+# finely instead: a (Y, Cr, Cb) Gaussian of the smoothed pixels around the densest chroma (1-level resolution), and
+# the pixels within WALL_SIGMA of it are the wall - the hand differs from it by its shading and by a few chroma
+# levels, which at the wall's own spread (~1-2 levels once smoothed) are several standard deviations (measured on
+# synthetic skin-coloured walls: hand pixels' median squared distance 87-205, the wall's < 9). Then the same for a
+# floor or a door in what is left, and the seams between regions (mixed colours) are wall too.
+WALL_SHARE = 0.3   # share of the picture the densest chroma (within WALL_RADIUS) must fill to count as a wall
+WALL_SHARE_NEXT = 0.08  # the same for a further uniform region (a floor, a door) once the first is taken out
+WALL_REGIONS = 3   # at most this many uniform regions
+WALL_BORDER = 0.15  # share of the picture's border pixels a uniform region must hold (a wall or floor runs along the
+# border; an arm crosses it over a short stretch, a hand or a face not at all)
+WALL_RADIUS = 4.0  # chroma levels around the densest smoothed chroma that seed a region's Gaussian
+WALL_SIGMA = 3.0   # Mahalanobis radius of a region's (Y, Cr, Cb) Gaussian: pixels within it are wall
+WALL_SMOOTH = 5    # box filter (work-resolution px) on the channels before the fit (chroma noise, JPEG blocks)
+WALL_SEAM = 11     # px (work resolution): pixels within this disc of two uniform regions are their seam
+WALL_FLOOR = (4.0, 0.25, 0.25)  # variance floor (Y, Cr, Cb) of a region's Gaussian (a flat rendered or clipped wall)
+
+
+@lru_cache(maxsize=16)
+def _chroma_disc(cr: int, cb: int) -> np.ndarray:
+    """256x256 float32 table (Cr rows, Cb columns): 1 within WALL_RADIUS chroma levels of (cr, cb)."""
+    c = np.arange(256, dtype=np.int32)
+    return (((c[:, None] - cr) ** 2 + (c[None, :] - cb) ** 2) <= WALL_RADIUS ** 2).astype(np.float32)
+
+
+def _on_border(m: np.ndarray) -> int:
+    """Non-zero pixels of ``m`` on the picture's border."""
+    return int(cv2.countNonZero(m[0]) + cv2.countNonZero(m[-1]) + cv2.countNonZero(m[1:-1, 0])
+               + cv2.countNonZero(m[1:-1, -1]))
+
+
+def uniform_wall(ycc: np.ndarray, share: float = WALL_SHARE) -> tuple | None:
+    """(wall mask uint8 0/255, share of the picture, [(mean, covariance), ...]) of the picture's dominant uniform
+    regions (a wall, then a floor or a door), or None when no single colour fills at least ``share`` of it along its
+    border. ``ycc``: YCrCb uint8 (no grey-world shift needed: the fit is relative to the picture itself)."""
+    h, w = ycc.shape[:2]
+    n = h * w
+    if h < 3 or w < 3:
+        return None
+    sm = cv2.blur(ycc, (WALL_SMOOTH, WALL_SMOOTH)) if WALL_SMOOTH > 1 else np.ascontiguousarray(ycc)
+    smf = sm.astype(np.float32)
+    n_border = 2 * (h + w) - 4
+    floor = np.diag(np.asarray(WALL_FLOOR, np.float64))
+    wall = np.zeros((h, w), np.uint8)
+    models, masks = [], []
+    for k in range(WALL_REGIONS):
+        free = None if k == 0 else cv2.bitwise_not(wall)
+        hist = cv2.GaussianBlur(cv2.calcHist([sm], [1, 2], free, [256, 256], [0, 256, 0, 256]), (0, 0), 1.0)
+        _, _, _, (pb, pr) = cv2.minMaxLoc(hist)   # (x = Cb, y = Cr)
+        sel = cv2.calcBackProject([sm], [1, 2], _chroma_disc(pr, pb), [0, 256, 0, 256], 255)   # 255: in the disc
+        if free is not None:
+            sel = cv2.bitwise_and(sel, free)
+        need = share if k == 0 else WALL_SHARE_NEXT
+        if cv2.countNonZero(sel) < need * n or _on_border(sel) < WALL_BORDER * n_border:
+            break
+        region = None
+        for _ in range(2):
+            xs = smf[sel > 0]
+            if len(xs) < 16:
+                region = None
+                break
+            cov, mu = cv2.calcCovarMatrix(xs, None, cv2.COVAR_NORMAL | cv2.COVAR_ROWS | cv2.COVAR_SCALE, cv2.CV_64F)
+            mu = mu.ravel()
+            cov = cov + floor
+            # squared Mahalanobis distance = |L^T (x - mu)|^2 with inv(cov) = L L^T: one 3x4 transform per pixel
+            lt = np.linalg.cholesky(np.linalg.inv(cov)).T
+            z = cv2.transform(smf, np.hstack([lt, -(lt @ mu)[:, None]]).astype(np.float32))
+            d2 = cv2.transform(cv2.multiply(z, z), np.ones((1, 3), np.float32))
+            sel = region = cv2.compare(d2, WALL_SIGMA ** 2, cv2.CMP_LT)
+            if free is not None:
+                sel = region = cv2.bitwise_and(region, free)
+        if region is None or cv2.countNonZero(region) < need * n:
+            break
+        wall = cv2.bitwise_or(wall, region)
+        models.append((mu, cov))
+        masks.append(region)
+    if not models:
+        return None
+    frac = cv2.countNonZero(wall) / float(n)
+    out = wall
+    if len(masks) > 1 and WALL_SEAM > 0:
+        # the seam between two uniform regions (a wall meeting the floor): its pixels mix the two colours - often a
+        # skin colour (beige over olive) in a line that would join a hand to the frame's sides; a pixel near two
+        # regions belongs to the seam, not to a hand (a hand next to one region only keeps its border)
+        kk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (WALL_SEAM, WALL_SEAM))
+        near = sum((cv2.dilate(m, kk) > 0).astype(np.uint8) for m in masks)
+        out = wall.copy()
+        out[near >= 2] = 255
+    return out, frac, models
