@@ -56,6 +56,30 @@ class StereoSettings:
     outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
     palm_faces_camera: bool = True
     dense_outline_px: float = 16.0  # outline disparity: working resolution in pixels across the palm radius
+    dense_phases: int = 1           # outline sweep at this many phases of the right view's k x k block grid,
+    #                                 the parabolas' sub-pixel disparities averaged (>= k: every phase, in one
+    #                                 pass for the 8-bit band sweep; zncc_sweep, _phase_averaged_sweep; 1: off).
+    #                                 The grid's phase follows the search window (d0), and the parabola locks to
+    #                                 it: with one phase a 0.5-0.75 px move of d0 moves the plane. OFF by default:
+    #                                 8 (every phase for k <= 8) adds ~2-3 ms/pair to the stereo stage (handar
+    #                                 bench 142/129 -> 97/105 pairs/s mean; sessions static53 4.0 -> 6.1-7.4,
+    #                                 sample demo 5.0 -> 7.3-8.3 ms stereo), and two 19-session means get worse.
+    #                                 Measured at 8 (bench_tracking, 19 sessions, each with d0 + 0, +-0.5, +-0.75
+    #                                 px): spread over those d0 of the tracking centre median <= 0.05 mm on all
+    #                                 10 statics but held_static23 (HEAD 0-1.45 mm), normal median spread mean
+    #                                 0.69 -> 0.21 deg (held_static41 1.71 -> 0, static53 2.39 -> 0.14), static55
+    #                                 usable spread 36.7 -> 0 %; demos not (demo64 usable spread 0 -> 21 %, its
+    #                                 anchor-claim frames). Means over the shifts, 19 sessions: tracking pose 91.2
+    #                                 -> 91.7 %, usable 85.4 -> 86.1 %, centre 14.84 -> 14.74 mm, normal 3.00 ->
+    #                                 2.86, rotation 8.07 -> 8.68 deg (held_demo23, a wrong-hand session with 0 %
+    #                                 usable whose HEAD rotation swings 52 -> 113 deg with d0; 18 sessions: 4.26 ->
+    #                                 4.14), static filtered jitter 2.72 -> 2.65 mm, 0.88 -> 0.74 deg; independent
+    #                                 pose 86.2 -> 85.5 % (demo64, held_demo23), usable 75.0 -> 74.3 % (held_static23
+    #                                 82 -> 71 % while its centre/normal medians improve 17 -> 16 mm, 5.8 -> 5.4
+    #                                 deg), centre 15.3 -> 15.0 mm, normal 3.28 -> 3.18, rotation 10.0 -> 8.8 deg.
+    #                                 bench_real_stereo: palm normal median 5.0 -> 4.6 deg, open hands' plane 1.3 mm
+    #                                 / 1.4 deg -> 0.6 mm / 1.1 deg. 2 phases: ~half the cost, mixed (demo64 usable
+    #                                 spread 0 -> 25 %, tracking centre mean 14.84 -> 15.04 mm)
     outline_max_r: float = 0.0      # outline samples within this many palm radii of the palm centre (0: all)
     outline_min_along: float | None = -1.5  # outline samples beyond this many radii along wrist->fingers from
     #                                 the palm centre (None: all): the wrist bends, the forearm's outline is not
@@ -407,7 +431,7 @@ def _gray(img):
 
 def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: float, s: float, win: int,
                left_polygon=None, erode_px: int = 1, prior=None, only=None, band: int = 0,
-               compact: bool = False):
+               compact: bool = False, phases: int = 1, phase_px: int = 0):
     """ZNCC plane sweep between the rectified left region ``box`` = (x0, y0, x1, y1) (full-res rectified pixels)
     and the right view, for disparities d_lo..d_hi, at scale ``s`` (both views resized alike) with a ``win``
     square window. Only these regions are resampled. Returns a dict of grids over the valid window centres:
@@ -422,7 +446,17 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
     ``only=True``, ``band`` > 0: the correlation is evaluated on the polygon's outline band (``band`` pixels wide
     at the working scale) only; elsewhere ``peak`` is -1 and ``inner`` False. With ``compact`` as well: only the
     band's centres are returned, as flat arrays in raster order (``x, y, d, peak, inner, texture, support``, their
-    grid indices ``iy, ix`` and the grid ``shape``; ``compact`` True): the full grids' entries there, bit for bit."""
+    grid indices ``iy, ix`` and the grid ``shape``; ``compact`` True): the full grids' entries there, bit for bit.
+    ``phase_px``: the right region's origin (so its k x k blocks and the candidate disparities) moved this many
+    full-res pixels. ``phases`` > 1: see :func:`_phase_averaged_sweep`."""
+    k = max(1, int(round(1.0 / max(s, 1e-3))))
+    # every phase of the block grid in one pass (below): the 8-bit compact band sweep without a prior
+    allph = phases >= k > 1 and compact and only is True and band > 0 and prior is None and \
+        left_polygon is not None and left_img.dtype == np.uint8 and right_img.dtype == np.uint8
+    if phases > 1 and not allph:
+        return _phase_averaged_sweep(rig, left_img, right_img, box, d_lo, d_hi, s, win, phases,
+                                     left_polygon=left_polygon, erode_px=erode_px, prior=prior, only=only,
+                                     band=band, compact=compact)
     win = int(win) | 1
     half = win // 2
     x0, y0, x1, y1 = box
@@ -446,7 +480,7 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
 
     Lg = reduce(L)
     if prior is None:
-        rx0 = int(math.floor(lx0 - d_hi)) - pad
+        rx0 = int(math.floor(lx0 - d_hi)) - pad + int(phase_px)
         rx1 = int(math.ceil(lx0 + L.shape[1] - d_lo)) + pad
         R, (rxa, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
         if R is None or R.shape[0] != L.shape[0] or R.shape[1] < k * (win + 2):
@@ -460,7 +494,7 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
         wx0, wx1 = lx0 - ext, lx0 + L.shape[1] + ext
         corners = [(x, y) for x in (wx0, wx1) for y in (ly0, ly1)]
         dp = [pa * x + pb * y + pc for x, y in corners]
-        rx0 = int(math.floor(wx0 - max(dp))) - 2 * k
+        rx0 = int(math.floor(wx0 - max(dp))) - 2 * k + int(phase_px)
         rx1 = int(math.ceil(wx1 - min(dp))) + 2 * k
         Rr, (rxr, _) = rig.rectified_roi("right", right_img, rx0, ly0, rx1, ly1)
         if Rr is None or Rr.shape[0] != L.shape[0] or Rr.shape[1] < k * 2:
@@ -553,20 +587,40 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             # shift j (a strided view: Vt[j, y, c] = Rg[y, c0 + smin + c + j]); a valid centre's window lies inside
             # its own plane, so one 2D box filter gives every plane's window sums, and the products' inner loops
             # run along the rows instead of over the nk shifts (~5x faster than the (hL, Wc, nk) layout)
-            Rv8 = Rg8[:, c0 + smin:]
-            Vt = np.lib.stride_tricks.as_strided(Rv8, shape=(nk, hL, Wc), strides=(
-                Rv8.strides[1], Rv8.strides[0], Rv8.strides[1]), writeable=False)
-            # the right view's squares once per pixel (uint16): m V V = m (V V) for a 0/1 m, the same integers
-            R2 = np.multiply(Rv8[:, :Wc + nk - 1], Rv8[:, :Wc + nk - 1], dtype=np.uint16)
-            V2t = np.lib.stride_tricks.as_strided(R2, shape=(nk, hL, Wc), strides=(
-                R2.strides[1], R2.strides[0], R2.strides[1]), writeable=False)
+            if allph:
+                # every phase o = 0..k-1 of the right view's block grid at once: the k x k block means at every
+                # full-res column (Ra[r, x]: rows r k.., columns x.. of the right region; phase o's reduced view
+                # is Ra[:, o::k]); shift t = m k + o pairs left column c with Ra column (c0 + smin + c) k + t,
+                # i.e. phase o's shift m: nk k shifts, the volume's layout as below with a column step k
+                gR = _gray(R)
+                Ra = np.ascontiguousarray(cv2.blur(gR, (k, k), anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+                                          [0: hL * k: k])
+                nT = nk * k
+                Rv8 = Ra[:, (c0 + smin) * k:]
+                need = (Wc - 1) * k + nT
+                if Rv8.shape[1] < need:
+                    Rv8 = np.pad(Rv8, ((0, 0), (0, need - Rv8.shape[1])), mode="edge")
+                Vt = np.lib.stride_tricks.as_strided(Rv8, shape=(nT, hL, Wc), strides=(
+                    Rv8.strides[1], Rv8.strides[0], Rv8.strides[1] * k), writeable=False)
+                R2 = np.multiply(Rv8[:, :need], Rv8[:, :need], dtype=np.uint16)
+                V2t = np.lib.stride_tricks.as_strided(R2, shape=(nT, hL, Wc), strides=(
+                    R2.strides[1], R2.strides[0], R2.strides[1] * k), writeable=False)
+            else:
+                nT = nk
+                Rv8 = Rg8[:, c0 + smin:]
+                Vt = np.lib.stride_tricks.as_strided(Rv8, shape=(nk, hL, Wc), strides=(
+                    Rv8.strides[1], Rv8.strides[0], Rv8.strides[1]), writeable=False)
+                # the right view's squares once per pixel (uint16): m V V = m (V V) for a 0/1 m, the same integers
+                R2 = np.multiply(Rv8[:, :Wc + nk - 1], Rv8[:, :Wc + nk - 1], dtype=np.uint16)
+                V2t = np.lib.stride_tricks.as_strided(R2, shape=(nk, hL, Wc), strides=(
+                    R2.strides[1], R2.strides[0], R2.strides[1]), writeable=False)
             # the three products as the channels of one uint16 image (m V, m V^2, m L V: <= 255^2), one box filter
             # for all (integer window sums, int32 inside OpenCV, as float32), (nk, hL * Wc) per sum
-            S = np.empty((nk, hL, Wc, 3), np.uint16)
+            S = np.empty((nT, hL, Wc, 3), np.uint16)
             np.multiply(m, Vt, out=S[..., 0])      # (m is 0/1: no uint8 overflow)
             np.multiply(m, V2t, out=S[..., 1])
             np.multiply(Lw16, Vt, out=S[..., 2])
-            Sf = box_full(S.reshape(nk * hL, Wc, 3), cv2.CV_32F).reshape(nk, hL * Wc, 3)
+            Sf = box_full(S.reshape(nT * hL, Wc, 3), cv2.CV_32F).reshape(nT, hL * Wc, 3)
             SRf, SRRf, SLRf = Sf[..., 0], Sf[..., 1], Sf[..., 2]
         else:  # float views: the (hL, Wc, nk) volumes as they were (float sums depend on the summation order)
             WV = np.multiply(w[..., None], V)
@@ -589,6 +643,30 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             SRs = SRf[:, fl]                       # (nk, n)
             varRs = np.maximum(SRRf[:, fl] - SRs * SRs / Nws, 0.0)
             zs = (SLRf[:, fl] - SLs * SRs / Nws) / np.sqrt(varLs * varRs + 1e-3)
+            if allph:
+                # per phase o (shifts t = m k + o): the usual peak + parabola; the phases' sub-pixel disparities
+                # (and peaks) averaged, a window inner when inner in every phase and the phases agree within k px
+                n_ = zs.shape[1]
+                z3 = zs.reshape(nk, k, n_)
+                bs = z3.argmax(axis=0)                                   # (k, n)
+                zpk = np.take_along_axis(z3, bs[None], 0)[0]
+                zm = np.take_along_axis(z3, np.clip(bs - 1, 0, nk - 1)[None], 0)[0]
+                zp = np.take_along_axis(z3, np.clip(bs + 1, 0, nk - 1)[None], 0)[0]
+                inner_o = (bs > 0) & (bs < nk - 1)
+                den = zm - 2 * zpk + zp
+                ok = inner_o & (den < -1e-9)
+                delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
+                m_sub = bs + np.clip(delta, -0.5, 0.5)                  # (k, n)
+                cl = (c0 + half + ix).astype(np.float64)
+                rows = (half + iy).astype(np.float64)
+                xl = lx0 + (cl + 0.5) / sx_l - 0.5
+                xr = rxa + np.arange(k)[:, None] + (cl + smin + m_sub + 0.5) * k - 0.5
+                yl = ly0 + (rows + 0.5) / s - 0.5
+                d_o = xl - xr
+                inner = inner_o.all(axis=0) & (d_o.max(axis=0) - d_o.min(axis=0) <= k)
+                return {"compact": True, "x": xl, "y": yl, "d": d_o.mean(axis=0), "peak": zpk.mean(axis=0),
+                        "inner": inner, "texture": np.sqrt(varLs / Nws), "s": s, "support": Nws / float(win * win),
+                        "iy": iy, "ix": ix, "shape": sel.shape}
             bs = zs.argmax(axis=0)
             r_ = np.arange(len(bs))
             peak = zs[bs, r_]
@@ -667,6 +745,34 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             else None}
 
 
+def _phase_averaged_sweep(rig, left_img, right_img, box, d_lo, d_hi, s, win, phases, **kw):
+    """:func:`zncc_sweep` at ``phases`` phases of the right view's k x k block grid (its origin moved by
+    round(i k / phases) full-res px, i = 0..phases-1), the sub-pixel disparities (and peaks) averaged per left
+    window. The parabola through the ZNCC peak locks to the candidate disparities, k px apart: its error is
+    periodic in the grid's phase against the true disparity, and the phase is set by where the search window
+    starts (the right region's origin), i.e. by d0. Averaging phases half (a third) of a period apart cancels
+    the error's first (first and second) harmonic(s). A window counts (``inner``) only when it is inner in every
+    phase and the phases agree within k px."""
+    k = max(1, int(round(1.0 / max(s, 1e-3))))
+    offs = list(range(k)) if phases >= k else sorted({int(round(i * k / phases)) % k for i in range(phases)})
+    gs = [zncc_sweep(rig, left_img, right_img, box, d_lo, d_hi, s, win, phase_px=o, **kw) for o in offs]
+    g = gs[0]
+    if g is None or len(gs) == 1:
+        return g
+    if any(h is None or h["d"].shape != g["d"].shape or not np.array_equal(h["x"], g["x"])
+           or not np.array_equal(h["y"], g["y"]) for h in gs[1:]):
+        return g  # (the phases' grids differ: clipped at the image border) the first phase alone
+    ds = np.stack([h["d"] for h in gs])
+    out = dict(g)
+    out["d"] = ds.mean(axis=0)
+    out["peak"] = np.mean([h["peak"] for h in gs], axis=0).astype(g["peak"].dtype)
+    inner = g["inner"].copy()
+    for h in gs[1:]:
+        inner &= h["inner"]
+    out["inner"] = inner & (ds.max(axis=0) - ds.min(axis=0) <= k)
+    return out
+
+
 def dense_palm_disparity(rig: StereoRig, left_img, right_img, center_rect, radius: float, d0: float,
                          settings: StereoSettings):
     """Dense disparity samples (k, 3) = (u, v, d) in full-res rectified left pixels over the palm disc, around the
@@ -709,7 +815,7 @@ def dense_outline_disparity(rig: StereoRig, left_img, right_img, contour_rect, r
     band = max(1, int(settings.outline_band))
     g = zncc_sweep(rig, left_img, right_img, (x0, y0, x1, y1), lo, hi, s, settings.dense_window, left_polygon=cnt,
                    erode_px=settings.outline_erode_px, prior=prior, only=True if disc is None else None,
-                   band=band, compact=disc is None)
+                   band=band, compact=disc is None, phases=int(settings.dense_phases))
     if g is None:
         return np.zeros((0, 3)) if disc is None else (np.zeros((0, 3)), np.zeros((0, 3)))
     gx, gy = g["x"], g["y"]
