@@ -151,6 +151,7 @@ class DepthSegmenter:
         self._age = 0
         self.last_cached = False  # the last masks() reused the depth of an earlier pair
         self._disp_left = None    # the last full pass's near disparities (low-res px) at work resolution, left view
+        self._near_d = None       # ... made from its (near region, disparity map) when blob_disparity first asks
         self._lazy = None         # what right_mask() needs when masks(right_view=False) left the right view out
         # colour: the right view's channels scaled onto the left view's before the colour model is back-projected
         # on it (see _right_gain); gains within match_tol of 1 are left alone (a matched pair; the renders measure 0-2.4 %: unchanged)
@@ -274,6 +275,7 @@ class DepthSegmenter:
             return self._views(left, right, None, None, *self._cache, extra=self._extra(), right_view=right_view)
         self._cache = None
         self._disp_left = None
+        self._near_d = None
         self._lazy = None
         self._age = 0
         self.last_cached = False
@@ -361,9 +363,9 @@ class DepthSegmenter:
         # quarter-pixel steps: 4 d rounded half to even and saturated (d > 0 on near pixels), 0 elsewhere - by
         # OpenCV (np.where(near > 0, np.clip(np.round(d * 4), 0, 255), 0) as uint8, the same values, ~15x faster)
         dq = cv2.multiply(cv2.convertScaleAbs(d, alpha=4.0), near)
-        # the near pixels' disparities (the band's too) at work resolution, left view: the hands' depth when the
-        # right view is left out (blob_disparity)
-        self._disp_left = self._to_input("left", np.where(near > 0, d, np.float32(0)).astype(np.float32))
+        # the near pixels' disparities (the band's too): the hands' depth when the right view is left out
+        # (blob_disparity maps them to work resolution when first asked, not on every pass)
+        self._near_d = (near, d)
         if band:
             # the band's disparities gate and colour the hands but do not split them: its matching is less sure
             # (a strip of its own, fewer candidates: d <= x), and with them in the split's depth groups the seam
@@ -400,6 +402,9 @@ class DepthSegmenter:
         ``min_pixels`` such pixels)."""
         import cv2
 
+        if self._disp_left is None and self._near_d is not None:
+            near, d = self._near_d
+            self._disp_left = self._to_input("left", np.where(near > 0, d, np.float32(0)).astype(np.float32))
         D = self._disp_left
         c = np.asarray(contour, np.int32).reshape(-1, 2)
         if D is None or len(c) < 3:
