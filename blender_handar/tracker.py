@@ -30,7 +30,7 @@ from .perception.detector import SMALLER_THAN_FIRST
 from .depthseg import DepthSegmenter, OutlineHand, outline_hands  # noqa: F401  (OutlineHand, outline_hands re-exported)
 from .perception.faces import on_face
 from .perception.features import cc_stats
-from .stereo import StereoRig, StereoSettings, associate, median, stereo_hand
+from .stereo import StereoRig, StereoSettings, _pts, associate, median, stereo_hand
 
 
 @dataclasses.dataclass
@@ -213,12 +213,6 @@ def _order_fingertips(hand, tips3):
         others.sort(key=lambda i: vnorm(pts[i] - t))
         idx = [ti] + others
     return [tips3[i] for i in idx]
-
-
-def _pts_of(hand) -> np.ndarray:
-    """A hand's contour as (n, 2) float64 (input pixels), empty when it has none."""
-    c = getattr(hand, "contour", None)
-    return np.zeros((0, 2)) if c is None else np.asarray(c, np.float64).reshape(-1, 2)
 
 
 def _rescued(hand) -> int:
@@ -412,7 +406,7 @@ class Tracker:
         Lc = rig.rectify_points("left", [h.palm_center for h in hl])
         out = []
         for i, h in enumerate(hl):
-            c = _pts_of(h)
+            c = _pts(h, "contour")
             d = self.segmenter.blob_disparity(c / k, np.asarray(h.palm_center, np.float64) / k,
                                               float(h.palm_radius) / k) if len(c) >= 3 else None
             if d is None:
