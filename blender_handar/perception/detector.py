@@ -29,7 +29,8 @@ import numpy as np
 from . import posture as _posture
 from .faces import cut_faces, detect_faces, on_face
 from .features import Hand, analyse_mask, cc_stats
-from .skin import EXPOSURE_BELOW, SkinModel, exposed_ycc, normalise_exposure, shifted_ycc, to_bgr8, uniform_wall
+from .skin import (EXPOSURE_BELOW, SkinModel, exposed_ycc, normalise_exposure, on_border, shifted_ycc, to_bgr8,
+                   uniform_wall)
 
 
 FLAT_SHADE = 10.0  # grey-level spread (10th-90th percentile) below which a blob is flat paint, not shaded skin
@@ -634,11 +635,8 @@ class HandDetector:
 
     def _border_contact(self, hand: Hand) -> int:
         """Pixels of the hand's blob (``_last_lab``, work resolution) on the picture's border."""
-        lab, j = self._last_lab, hand.details.get("blob")
-        if j is None:
-            return 0
-        return int(np.count_nonzero(lab[0] == j) + np.count_nonzero(lab[-1] == j)
-                   + np.count_nonzero(lab[1:-1, 0] == j) + np.count_nonzero(lab[1:-1, -1] == j))
+        j = hand.details.get("blob")
+        return 0 if j is None else on_border((self._last_lab == j).view(np.uint8))
 
     def _wall_look(self, small: np.ndarray, s: float, faces: list, full_wh) -> list:
         """Hands in front of a wall of skin colour (see skin.uniform_wall): the wall's pixels are taken out and the

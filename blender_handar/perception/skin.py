@@ -321,8 +321,8 @@ def _chroma_disc(cr: int, cb: int) -> np.ndarray:
     return (((c[:, None] - cr) ** 2 + (c[None, :] - cb) ** 2) <= WALL_RADIUS ** 2).astype(np.float32)
 
 
-def _on_border(m: np.ndarray) -> int:
-    """Non-zero pixels of ``m`` on the picture's border."""
+def on_border(m: np.ndarray) -> int:
+    """Non-zero pixels of ``m`` (a single-channel uint8 mask) on the picture's border."""
     return int(cv2.countNonZero(m[0]) + cv2.countNonZero(m[-1]) + cv2.countNonZero(m[1:-1, 0])
                + cv2.countNonZero(m[1:-1, -1]))
 
@@ -349,7 +349,7 @@ def uniform_wall(ycc: np.ndarray, share: float = WALL_SHARE) -> tuple | None:
         if free is not None:
             sel = cv2.bitwise_and(sel, free)
         need = share if k == 0 else WALL_SHARE_NEXT
-        if cv2.countNonZero(sel) < need * n or _on_border(sel) < WALL_BORDER * n_border:
+        if cv2.countNonZero(sel) < need * n or on_border(sel) < WALL_BORDER * n_border:
             break
         region = None
         for _ in range(2):
