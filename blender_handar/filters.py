@@ -111,6 +111,11 @@ class PoseFilterParams:
     # is held more firmly at rest (lower min_cutoff) because its per-frame noise is what shows on the palm
     position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.3, 40.0, 0.5))
     rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.2, 4.0, 0.5))
+    # prediction (0: off): the filtered pose moved ahead by this many seconds along the filters' own low-passed
+    # velocities (position: dx; rotation: the angular velocity vector), to take back part of the lag the low-pass
+    # adds on a moving hand; the velocities' part below each filter's speed_floor is not extrapolated (a still
+    # hand's noise)
+    predict_s: float = 0.0
 
 
 class PoseFilter:
@@ -131,8 +136,27 @@ class PoseFilter:
         T = np.asarray(T, np.float64)
         out = np.eye(4)
         out[:3, 3] = self.pos(T[:3, 3], t)
-        out[:3, :3] = matrix_from_quat(self.rot(quat_from_matrix(T[:3, :3]), t))
+        q = self.rot(quat_from_matrix(T[:3, :3]), t)
+        lead = float(self.params.predict_s)
+        if lead > 0:
+            out[:3, 3] += lead * _beyond(self.pos.dx, self.pos.p.speed_floor)
+            q = quat_mul(q, _rotvec_quat(lead * _beyond(self.rot.w, self.rot.p.speed_floor)))
+        out[:3, :3] = matrix_from_quat(q)
         return out
+
+
+def _beyond(v, floor: float) -> np.ndarray:
+    """The vector ``v`` shortened by ``floor`` (zero when shorter)."""
+    n = float(vnorm(v))
+    return np.zeros_like(v) if n <= floor or n == 0.0 else v * ((n - floor) / n)
+
+
+def _rotvec_quat(r) -> np.ndarray:
+    """The unit quaternion (w, x, y, z) of the rotation vector ``r`` (rad)."""
+    a = float(vnorm(r))
+    if a < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return np.concatenate([[math.cos(0.5 * a)], np.asarray(r, np.float64) / a * math.sin(0.5 * a)])
 
 
 class PostureHysteresis:

@@ -88,3 +88,28 @@ def test_speed_floor_keeps_a_still_rotation_smoother_and_still_follows_a_turn():
     assert np.sqrt(np.mean(run(0.12, still) ** 2)) < 0.85 * np.sqrt(np.mean(run(0.0, still) ** 2))
     turn = np.full(240, 90.0)                                    # a 90 deg/s turn is followed
     assert np.median(run(0.12, turn)) < 5.0
+
+
+def test_prediction_takes_back_the_lag_of_a_moving_pose_and_leaves_a_still_one_alone():
+    from blender_handar.filters import PoseFilterParams
+
+    def run(lead, speed_mps, turn_dps, n=90):
+        f = PoseFilter(PoseFilterParams(predict_s=lead))
+        err_p, err_r = [], []
+        for i in range(n):
+            t = i / 30.0
+            ang = np.radians(turn_dps) * t
+            T = np.eye(4)
+            T[:3, :3] = matrix_from_quat(np.array([np.cos(ang / 2), 0.0, np.sin(ang / 2), 0.0]))
+            T[:3, 3] = [speed_mps * t, 0.0, 0.4]
+            out = f(T, t)
+            if i >= 30:
+                err_p.append(np.linalg.norm(out[:3, 3] - T[:3, 3]))
+                err_r.append(quat_angle(quat_from_matrix(out[:3, :3]), quat_from_matrix(T[:3, :3])))
+        return np.mean(err_p), np.degrees(np.mean(err_r))
+
+    # a steady hand motion as in the synthetic demos (5 cm/s, 20 deg/s): 1.8 mm / 2.0 deg behind without prediction
+    p0, r0 = run(0.0, 0.05, 20.0)
+    p1, r1 = run(0.02, 0.05, 20.0)
+    assert p1 < 0.5 * p0 and r1 < 0.9 * r0
+    assert max(run(0.02, 0.0, 0.0)) < 1e-9                 # a still pose: nothing to extrapolate

@@ -74,6 +74,8 @@ def test_track_session_writes_into_the_session(handar, pairs, tmp_path):
     (["--calib", "missing.yml", "--left", "a*.png", "--right", "b*.png", "--out", "x.jsonl"], "missing.yml"),
     (["--calib", "RIG", "--left", "nothing*.png", "--right", "nothing*.png", "--out", "x.jsonl"], "nothing"),
     (["--session", "no_such_session"], "no_such_session"),
+    (["--calib", "RIG", "--left", "a*.png", "--right", "b*.png", "--out", "x.jsonl", "--predict", "0.5"],
+     "--predict"),
 ])
 def test_track_bad_input_is_one_line(handar, pairs, tmp_path, args, needle):
     args = [str(pairs / "rig.yml") if a == "RIG" else a for a in args]

@@ -44,6 +44,10 @@ def add_arguments(parser) -> None:
                         "rotation (default 0.3 Hz position, 0.2 Hz rotation)")
     parser.add_argument("--beta", type=float, metavar="B", help="One Euro beta for position (s/m; rotation gets "
                         "B/10 s/rad; default 40)")
+    parser.add_argument("--predict", type=float, default=0.0, metavar="S",
+                        help="move the smoothed pose this many seconds ahead along its filtered velocity, taking "
+                        "back part of the filter's lag on a moving hand (default 0: off; 0.02 halved the synthetic "
+                        "demos' lag, 37 -> 16 ms, for +0.07 mm of still-hand jitter)")
     parser.add_argument("--no-smoothing", action="store_true", help="report the raw per-frame pose")
     parser.add_argument("--debug-dir", metavar="DIR", help="write a picture per pair, DIR/<frame>_debug.jpg: left "
                         "view | right view with the hand masks, contours, palm circles, fingertips, rejected "
@@ -60,6 +64,8 @@ def run(args) -> int:
     from ..sources import source_from_args
     from ..tracker import Tracker, TrackerSettings
 
+    if not 0.0 <= float(args.predict) <= 0.2:
+        raise HandARError("--predict must be between 0 and 0.2 s")
     session_dir = getattr(args, "session", None)
     if not args.out and not session_dir:
         raise HandARError("--out FILE is required (or give --session DIR to write DIR/tracking.jsonl)")
@@ -86,6 +92,7 @@ def run(args) -> int:
             raise HandARError("--beta must not be negative")
         settings.filter.position.beta = float(args.beta)
         settings.filter.rotation.beta = float(args.beta) / 10.0
+    settings.filter.predict_s = float(args.predict)
     debug_every = int(getattr(args, "debug_every", 1))
     if debug_every < 1:
         raise HandARError("--debug-every must be at least 1")
