@@ -73,9 +73,12 @@ class TrackerSettings:
     #                                  hands are tracked (every pair when none are, or in independent mode)
     split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
     palm_hint: bool = True           # the anchor's last palm centre guides the detector's palm circle (_palm_hints)
-    face_interval: int = 60          # faces (Haar) looked for in the left view every this many pairs (0: never); a
+    face_interval: int = 30          # faces (Haar) looked for in the left view every this many pairs (0: never); a
     #                                  face within reach passes the depth gate: it is left out of the near region
-    #                                  (DepthSegmenter.masks(exclude=)) and no hand is reported on it
+    #                                  (DepthSegmenter.masks(exclude=)) and no hand is reported on it. 60 saves
+    #                                  ~0.16 ms a pair (~2 %) but lets a face that leans into reach be read as a
+    #                                  hand for up to 2 s at 30 fps instead of 1 s: not worth it while 200 pairs/s
+    #                                  is out of reach either way
     face_width: int = 160            # ... on a copy this many pixels wide
     face_min: float = 0.2            # ... faces at least this fraction of its width (a face within the gate is bigger)
     right_features: str = "outline"  # right view of the depth-segmented pair: "outline" (the right mask's blob
