@@ -646,17 +646,7 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             if allph:
                 # per phase o (shifts t = m k + o): the usual peak + parabola; the phases' sub-pixel disparities
                 # (and peaks) averaged, a window inner when inner in every phase and the phases agree within k px
-                n_ = zs.shape[1]
-                z3 = zs.reshape(nk, k, n_)
-                bs = z3.argmax(axis=0)                                   # (k, n)
-                zpk = np.take_along_axis(z3, bs[None], 0)[0]
-                zm = np.take_along_axis(z3, np.clip(bs - 1, 0, nk - 1)[None], 0)[0]
-                zp = np.take_along_axis(z3, np.clip(bs + 1, 0, nk - 1)[None], 0)[0]
-                inner_o = (bs > 0) & (bs < nk - 1)
-                den = zm - 2 * zpk + zp
-                ok = inner_o & (den < -1e-9)
-                delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
-                m_sub = bs + np.clip(delta, -0.5, 0.5)                  # (k, n)
+                zpk, inner_o, m_sub = _parabola_peak(zs.reshape(nk, k, zs.shape[1]))   # (k, n) each
                 cl = (c0 + half + ix).astype(np.float64)
                 rows = (half + iy).astype(np.float64)
                 xl = lx0 + (cl + 0.5) / sx_l - 0.5
@@ -667,16 +657,7 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
                 return {"compact": True, "x": xl, "y": yl, "d": d_o.mean(axis=0), "peak": zpk.mean(axis=0),
                         "inner": inner, "texture": np.sqrt(varLs / Nws), "s": s, "support": Nws / float(win * win),
                         "iy": iy, "ix": ix, "shape": sel.shape}
-            bs = zs.argmax(axis=0)
-            r_ = np.arange(len(bs))
-            peak = zs[bs, r_]
-            zm = zs[np.clip(bs - 1, 0, nk - 1), r_]
-            zp = zs[np.clip(bs + 1, 0, nk - 1), r_]
-            inner = (bs > 0) & (bs < nk - 1)
-            den = zm - 2 * peak + zp
-            ok = inner & (den < -1e-9)
-            delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
-            m_sub = bs + np.clip(delta, -0.5, 0.5)
+            peak, inner, m_sub = _parabola_peak(zs)
             cl = (c0 + half + ix).astype(np.float64)
             rows = (half + iy).astype(np.float64)
             xl = lx0 + (cl + 0.5) / sx_l - 0.5
@@ -743,6 +724,22 @@ def zncc_sweep(rig: StereoRig, left_img, right_img, box, d_lo: float, d_hi: floa
             "peak": peak, "inner": inner, "texture": np.sqrt(varL / N), "s": s, "inside": inside,
             "support": N / float(win * win), "band": sel if (only is True and band > 0 and inside is not None)
             else None}
+
+
+def _parabola_peak(z):
+    """Per column of ``z`` (shifts along axis 0): the ZNCC peak, whether it is inside the search (not at either end)
+    and its sub-pixel shift by the parabola through the peak and its two neighbours (clipped to +-0.5; none when
+    the curve is not concave there)."""
+    nk = z.shape[0]
+    bs = z.argmax(axis=0)
+    peak = np.take_along_axis(z, bs[None], 0)[0]
+    zm = np.take_along_axis(z, np.clip(bs - 1, 0, nk - 1)[None], 0)[0]
+    zp = np.take_along_axis(z, np.clip(bs + 1, 0, nk - 1)[None], 0)[0]
+    inner = (bs > 0) & (bs < nk - 1)
+    den = zm - 2 * peak + zp
+    ok = inner & (den < -1e-9)
+    delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
+    return peak, inner, bs + np.clip(delta, -0.5, 0.5)
 
 
 def _phase_averaged_sweep(rig, left_img, right_img, box, d_lo, d_hi, s, win, phases, **kw):

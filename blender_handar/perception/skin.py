@@ -281,17 +281,13 @@ class SkinModel:
         if self.person is not None:
             s = (1 - self.person_weight) * s + self.person_weight * self.person
         ps = self.prior * s
-        table = (ps / (ps + (1 - self.prior) * self.generic_non + 1e-12) * 255.0).astype(np.float32)
-        p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
-        return cv2.bitwise_and(p, cv2.inRange(ycc, (25, 0, 0), (252, 255, 255)))
+        return _back_project(ycc, (ps / (ps + (1 - self.prior) * self.generic_non + 1e-12) * 255.0).astype(np.float32))
 
     def probability(self, bgr: np.ndarray, ycc: np.ndarray | None = None) -> np.ndarray:
         if ycc is None:
             ycc = shifted_ycc(bgr)
         table = self.posterior_table(ycc)
-        p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
-        # no chroma in black or blown-out pixels (Y < 25 or Y > 252)
-        return cv2.bitwise_and(p, cv2.inRange(ycc, (25, 0, 0), (252, 255, 255)))
+        return _back_project(ycc, table)
 
 
 # A uniform wall, door or floor whose colour is a skin colour (beige, peach, orange, wood): the chroma model above
@@ -312,6 +308,13 @@ WALL_SIGMA = 3.0   # Mahalanobis radius of a region's (Y, Cr, Cb) Gaussian: pixe
 WALL_SMOOTH = 5    # box filter (work-resolution px) on the channels before the fit (chroma noise, JPEG blocks)
 WALL_SEAM = 11     # px (work resolution): pixels within this disc of two uniform regions are their seam
 WALL_FLOOR = (4.0, 0.25, 0.25)  # variance floor (Y, Cr, Cb) of a region's Gaussian (a flat rendered or clipped wall)
+
+
+def _back_project(ycc: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """The (Cr, Cb) table's values at each pixel of ``ycc``; none in black or blown-out pixels (Y < 25 or
+    Y > 252), which carry no chroma."""
+    p = cv2.calcBackProject([ycc], [1, 2], table, [0, 256, 0, 256], 1)
+    return cv2.bitwise_and(p, cv2.inRange(ycc, (25, 0, 0), (252, 255, 255)))
 
 
 @lru_cache(maxsize=16)
