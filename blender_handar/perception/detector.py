@@ -59,6 +59,11 @@ WALL_MAX_FRAG = 0.1  # ... and stand alone: other candidate pixels around it at 
 # measured on synthetic textured walls: hands 0.00-0.03, false blobs 0.16-0.33)
 WALL_MAX_BORDER = 5.0  # ... and meet the picture's border over at most this x its palm radius (an arm crosses the
 # border over ~2-3 palm radii; a lit patch of the wall the Gaussian missed runs along it)
+FACE_SKIN_MIN = 0.05  # a face box whose inner ellipse has fewer skin-probable pixels (p >= 40) than this share is
+# not a face: Haar fires now and then on a plain wall or curtain; such a box only rejected the hands next to it (and
+# taught the person model nothing: its learning takes skin-probable pixels only). Measured (skin share of the inner
+# ellipse): real faces 0.24-0.78 (a bearded face with glasses 0.24), synthetic cartoon faces 0.88-1.0, Haar boxes on
+# plain synthetic walls 0.00
 WALL_EDGE = 12  # chroma levels: the 3x3 chroma range above which a pixel is a mixed edge pixel (see _wall_look)
 
 
@@ -183,6 +188,20 @@ def _cc_stats_boxed(m01: np.ndarray):
     return n, lab, st
 
 
+def _face_core(shape, box) -> np.ndarray:
+    """0/255 mask of a face box's inner ellipse (cheeks, nose, forehead: the skin a face is learnt from)."""
+    x, y, w, h = box
+    fm = np.zeros(shape, np.uint8)
+    cv2.ellipse(fm, (x + w // 2, y + int(h * 0.55)), (int(w * 0.3), int(h * 0.35)), 0, 0, 360, 255, -1)
+    return fm
+
+
+def _face_skin_share(p: np.ndarray, box) -> float:
+    """Share of a face box's inner ellipse whose skin probability ``p`` (uint8) is at least 40."""
+    sel = _face_core(p.shape[:2], box) > 0
+    return float((p[sel] >= 40).mean()) if sel.any() else 0.0
+
+
 def _median_u8(img: np.ndarray) -> float:
     """``float(np.median(img))`` of a uint8 image from its histogram (the same value: the middle element, or the
     mean of the two middle ones)."""
@@ -286,13 +305,13 @@ class HandDetector:
         else:
             ycc, self._exposure_gamma = shifted_ycc(small), 1.0
         faces = self._faces(small, single=False) if faces_small is None else faces_small
-        if faces and self.adapt:
-            fm = np.zeros(small.shape[:2], np.uint8)
-            for (x, y, w, h) in faces[:1]:
-                cv2.ellipse(fm, (x + w // 2, y + int(h * 0.55)), (int(w * 0.3), int(h * 0.35)), 0, 0, 360, 255, -1)
+        if faces:
             p0 = self.skin.probability(small, ycc)
-            fm[p0 < 40] = 0  # eyes, glasses, beard
-            self.skin.learn_person(ycc, fm, weight=1.0 if self.skin.person is None else 0.3)
+            faces = [f for f in faces if _face_skin_share(p0, f) >= FACE_SKIN_MIN]
+            if faces and self.adapt:
+                fm = _face_core(small.shape[:2], faces[0])
+                fm[p0 < 40] = 0  # eyes, glasses, beard
+                self.skin.learn_person(ycc, fm, weight=1.0 if self.skin.person is None else 0.3)
         p = self.skin.probability(small, ycc)
         self._ycc = ycc
         return p, small, s, faces
