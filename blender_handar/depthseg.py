@@ -343,6 +343,8 @@ class DepthSegmenter:
         hr = cv2.GaussianBlur(hr, (3, 3), 0) / max(float(hr.sum()), 1.0)
         if self.hist is None:
             self.hist = [hn, hf, hr]
+            if self.handmask is not None:
+                self.handmask.reset()   # (no colour memory: nor the table's hysteresis)
         else:
             a = self.memory
             self.hist = [a * h0 + (1 - a) * h1 for h0, h1 in zip(self.hist, (hn, hf, hr))]

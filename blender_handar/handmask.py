@@ -66,7 +66,7 @@ class HandMasker:
                  far_share: float = 0.25, bias: float = 0.0, far_weight: float = 3.0, hole_frac: float = 0.2,
                  grow: int = 100, adaptive: bool = False, dark: float = 0.0,
                  core: int = 7, core_veto: float = 2.0, shift: bool = True,
-                 trigger: float = 0.2, core_share: float = 0.3):
+                 trigger: float = 0.2, core_share: float = 0.3, hysteresis: float = 0.05):
         import cv2
 
         self.adaptive = bool(adaptive)
@@ -93,9 +93,15 @@ class HandMasker:
         self.trigger = float(trigger)
         self.core_share = float(core_share)
         self.core_veto = float(core_veto)
+        self.hysteresis = float(hysteresis)
         self._key = None
         self._lut = None
+        self._add = None   # the last table's "may grow" decisions (see table: hysteresis)
         self.last_shift = (0.0, 0.0)
+
+    def reset(self) -> None:
+        """Forget the last table (its hysteresis state): the next one is decided from its own histograms only."""
+        self._key = self._lut = self._add = None
 
     # -- the colour table ----------------------------------------------------------------------------------------
     def _shifted(self, pad: np.ndarray, dcr: float, dcb: float) -> np.ndarray:
@@ -154,7 +160,17 @@ class HandMasker:
             skin = self.image_skin_table(image, dcr, dcb)
         else:
             skin = self.skin_table(dcr, dcb)
-        add = np.minimum(skin, up(lo)) > 0
+        lo = up(lo)
+        if self.hysteresis > 0 and self._add is not None:
+            # hysteresis: a chroma bin changes its growth decision only when its near-vs-background log odds cross
+            # 0 by more than ``hysteresis``. A hand before a wall or door of its own colour has bins whose odds are
+            # ~0 (the colour tells nothing); without it frame-to-frame noise flipped them (static55, a hand before a
+            # pink door: log odds +0.0004 -> -0.008 on 1000 of its 3000 pixels; the mask lost a third, 7 of 30 frames
+            # without a pose)
+            lo = np.where(self._add, lo + self.hysteresis, lo - self.hysteresis)
+        add = lo > 0
+        self._add = add
+        add = add & (skin > 0)
         # 255: the segmenter's own near colour; 128: a skin colour that may only grow from it
         # 64: not skin by the model, but not clearly anything else either: kept only in the depth core (below)
         self._lut = np.where(up(base.astype(np.float32)) > 0, 255.0,
