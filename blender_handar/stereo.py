@@ -46,6 +46,18 @@ class StereoSettings:
     center_from_tip_r: float = 3.3  # open hand: palm centre this many palm radii from the far end (0: off);
     #                                 synthetic GT masks give 3.17-3.34 (far end / track median radius), end to end
     #                                 3.38-3.43 (masks a little thinner): 3.2 -> 3.3 held-out seed 23 7.2 -> 5.5 mm
+    center_from_webs: float = 0.6   # open hand with >= 2 finger webs (valleys between two neighbouring long
+    #                                 fingers): palm centre this many palm WIDTHS below the deepest web (0: off;
+    #                                 then the far-end rule above). The palm centre (the largest circle inside
+    #                                 the palm body: no fingers, thumb or forearm) touches the palm's two sides
+    #                                 and its top at the finger bases, so it lies about half a palm width below
+    #                                 the webs; webs and the palm's width do not move with finger flexion (the
+    #                                 far end does) or with the wrist and thumb (the distance-transform radius
+    #                                 does). The DEEPEST web: a skin mask fills the shadowed V between fingers
+    #                                 (segmented webs 5-13 mm above the ground-truth masks' on the synthetic
+    #                                 sessions), which only makes webs shallower. Off the synthetic GT masks' and
+    #                                 segmented masks' (deepest web - true centre) / width: 0.55-0.66 / 0.6-0.7
+    #                                 (_center_from_webs); needs the far-end rule on (center_from_tip_r)
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     center_across: bool = True      # open hand: palm centre across the hand = the middle of the palm's width
     center_across_still_width: float = 2.5  # a still anchor's (span_limit_m given) slice across the palm counts
@@ -134,6 +146,8 @@ class StereoHand:
     radius_m: float | None = None    # this view's palm radius (distance transform) in metres on the plane
     far_along_m: float | None = None  # the open hand's far end (middle fingertip), metres from the centre along +Y
     span_m: float | None = None      # open 5-finger hand: far end -> wrist-most outline point (metres, on the plane)
+    web_far_m: float | None = None   # this frame's far end -> palm centre distance from the finger webs (metres
+    #                                  along +Y; _center_from_webs), None when the webs were not seen
 
 
 class StereoRig:
@@ -1163,6 +1177,78 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: flo
     return center + m * across
 
 
+WEB_MIN_FINGER_W = 0.8  # the far end (middle fingertip) at least this many palm widths beyond the deepest web
+#                         (an adult's middle finger, web to tip, is ~0.85-1.05 palm widths; the synthetic hands'
+#                         1.0-1.35): a shorter 'finger' is a web filled in by a skin-coloured background (static53:
+#                         0.65-0.74) or a curled finger (whose far end says nothing of the centre)
+WEB_SLICES = (0.2, 0.4, 0.6, 0.8)  # palm-width slices this many palm radii below the deepest finger web
+
+
+def _slice_crossings(s, t, s0):
+    """Across-coordinates where the closed outline (s, t) crosses the line s = s0."""
+    s2, t2 = np.concatenate([s[1:], s[:1]]), np.concatenate([t[1:], t[:1]])  # np.roll(-1)
+    cr = (s - s0) * (s2 - s0) < 0
+    return t[cr] + (s0 - s[cr]) / (s2[cr] - s[cr]) * (t2[cr] - t[cr])
+
+
+def _mid_mean(values) -> float:
+    """The mean of the middle half of ``values`` (an interquartile mean): robust like a median, but it moves by
+    small steps as values come and go (a median of values from two states jumps between them)."""
+    v = np.sort(np.asarray(values, np.float64))
+    q = len(v) // 4
+    return float(v[q:len(v) - q].mean())
+
+
+def _center_from_webs(rig: StereoRig, cnt, valleys, tips, thumb, center, normal, axis, r3, k: float, far=None):
+    """The palm centre ``k`` palm widths below the deepest finger web along +Y (on the plane), or None.
+
+    Finger webs: the valleys lying (across the hand) between two neighbouring fingertips other than the thumb's,
+    within 0.5 palm radii (along +Y) of the highest one (the thumb-index valley lies about a radius lower); at
+    least two are needed. The palm's width: the median over slices 0.2-0.8 radii below the deepest web (the
+    nearest outline crossings on either side of the webs' mean across-position; a slice counts at 1.5-2.4 radii,
+    at least two must). ``far``: the far end (3D, on the plane): None unless it lies WEB_MIN_FINGER_W palm widths
+    or more beyond the deepest web. Lengths are metric on the palm plane, so a tilted hand gives the same answer."""
+    tips = np.asarray(tips, np.float64).reshape(-1, 2)
+    valleys = np.asarray(valleys, np.float64).reshape(-1, 2)
+    keep = [i for i in range(len(tips)) if i != thumb]
+    if len(keep) < 3 or len(valleys) < 2 or len(cnt) < 8:
+        return None
+    across = cross3(axis, normal)
+    across /= max(vnorm(across), 1e-12)
+    P = _on_plane(rig, np.vstack([cnt, valleys, tips[keep]]), center, normal)
+    if P is None:
+        return None
+    s, t = (P - center) @ axis, (P - center) @ across
+    n, m = len(cnt), len(valleys)
+    tt = np.sort(t[n + m:])
+    sv, tv = s[n:n + m], t[n:n + m]
+    k_ = np.searchsorted(tt, tv)
+    web = (k_ > 0) & (k_ < len(tt))              # between two neighbouring fingertips (across the hand)
+    if web.sum() < 2:
+        return None
+    sv, tv = sv[web], tv[web]
+    near = sv >= sv.max() - 0.5 * r3
+    if near.sum() < 2:
+        return None
+    deepest = float(sv[near].min())
+    t0 = float(tv[near].mean())
+    sc, tc = s[:n], t[:n]
+    widths = []
+    for q in WEB_SLICES:
+        x = _slice_crossings(sc, tc, deepest - q * r3)
+        a, b = x[x > t0], x[x < t0]
+        if len(a) and len(b):
+            w = float(a.min() - b.max())
+            if 1.5 * r3 <= w <= 2.4 * r3:
+                widths.append(w)
+    if len(widths) < 2:
+        return None
+    width = median(widths)
+    if far is not None and float((np.asarray(far, np.float64) - center) @ axis) - deepest < WEB_MIN_FINGER_W * width:
+        return None
+    return center + (deepest - k * width) * axis
+
+
 def _span(rig, samples, cnt, direction, plane):
     """(far end -> wrist-most outline point, metres along the hand on ``plane``; per sample: its distance from
     the far end likewise), or (None, None)."""
@@ -1208,7 +1294,8 @@ def _tip_depths(samples, tips, radius: float, out) -> None:
 
 def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: StereoSettings,
                 dense: bool = True, d0: float | None = None, radius_m: float | None = None,
-                prior_center=None, anchor: bool = False, span_limit_m: float | None = None) -> StereoHand | None:
+                prior_center=None, anchor: bool = False, span_limit_m: float | None = None,
+                far_webs=None) -> StereoHand | None:
     """Triangulate one associated hand (``d0``: its disparity from :func:`associate`, else the palm centres').
     ``radius_m``: the hand's metric palm radius known from earlier frames (a tracked hand's size does not change;
     this frame's distance-transform radius shrinks when the other hand covers part of the palm): it then scales
@@ -1219,7 +1306,11 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     open hand's outline samples further than that from the far end are left out of the plane (the features' forearm
     cut moves with the distance-transform centre on a still hand; the wrist outline it uncovers tilts the plane).
     ``anchor``: the hand carries content: its palm plane and centre rule are wanted even when its posture reads
-    other than open in this frame (fingers hidden behind the other hand). Returns None when it fails the depth
+    other than open in this frame (fingers hidden behind the other hand). ``far_webs``: the track's recent
+    far end -> palm centre distances measured from the finger webs (StereoHand.web_far_m; a list, maybe empty):
+    the open hand's centre is then put the middle-half mean (_mid_mean) of those and this frame's distance from
+    the far end (a hand's
+    anatomy does not change; one frame's webs flicker with the silhouette). Returns None when it fails the depth
     gate."""
     from .pose import ray_plane
 
@@ -1313,7 +1404,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             center, normal = None, None
     axis = None
     center_dt = center
-    r_meas = far_along = None
+    r_meas = far_along = web_far = None
     if center is not None:
         r_meas = scale_r * center[2] / rig.f
         # +Y on the plane: the detector's wrist->fingers direction lifted onto the palm plane
@@ -1332,15 +1423,31 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                 top2 = cnt[int(np.argmax((cnt - np.asarray(pl)) @ direction))]
                 top = ray_plane(rig.ray(top2), center, normal)
                 r3 = float(radius_m) if radius_m else r_meas
+                webbed = None
+                if settings.center_from_webs and is_open:
+                    # the finger webs and the palm's width, where the hand shows them (fingers apart)
+                    webbed = _center_from_webs(rig, cnt, rig.rectify_points("left", _pts(hl, "valleys")),
+                                               rig.rectify_points("left", _pts(hl, "fingertips")),
+                                               getattr(hl, "thumb_index", None), center, normal, axis, r3,
+                                               settings.center_from_webs, far=top)
+                    if webbed is not None and top is not None:
+                        web_far = float((top - webbed) @ axis)
+                k_r = settings.center_from_tip_r * r3
+                if far_webs is not None and (len(far_webs) or web_far is not None):
+                    k_r = _mid_mean(list(far_webs) + ([web_far] if web_far is not None else []))
+                elif web_far is not None:
+                    k_r = web_far
+                ok = False
                 if top is not None:
                     along = float((top - center) @ axis)
-                    k_r = settings.center_from_tip_r * r3
                     ok = is_open and 2.5 * r3 < along < k_r + r3  # a plausible far end only
                     if not ok and prior_center is not None:  # ... or where the last centre puts the fingertip
                         ok = abs(float((top - np.asarray(prior_center, np.float64)) @ axis) - k_r) < 0.75 * r3
                     if ok:
                         center = center + (along - k_r) * axis
-                        far_along = settings.center_from_tip_r * r3
+                        far_along = k_r
+                if not ok and webbed is not None:  # no far end to go by: the webs alone
+                    center = webbed
                 if settings.center_across:
                     wmax = settings.center_across_still_width if span_limit_m is not None else CENTER_ACROSS_MAX_W
                     center = _center_across(rig, cnt, center, normal, axis, r3, wmax)
@@ -1382,4 +1489,4 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                       palm_center=np.asarray(center, np.float64), plane_normal=normal, plane_inliers=inliers,
                       fingertips=tips3, valleys=vall3, fingertips_left_rect=tips_l, valleys_left_rect=vall_l,
                       dense_points=samples, axis=axis, palm_center_dt=center_dt, radius_m=r_meas,
-                      far_along_m=far_along, span_m=span_m)
+                      far_along_m=far_along, span_m=span_m, web_far_m=web_far)

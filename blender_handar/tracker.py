@@ -59,6 +59,9 @@ class TrackerSettings:
     #                                  static3 filtered jitter 0.97/0.86 -> 0.17/0.35 mm/deg, moving sessions =)
     still_tips_r: float = 0.1        # still hand: its fingertips (median) within this many palm radii of where
     #                                  they were at the start of the still run
+    web_frames: int = 30             # a track's far end -> palm centre distance: the median of the finger webs'
+    #                                  measurements (StereoHand.web_far_m) over its last this many frames that
+    #                                  showed them (stereo_hand's far_webs; 0: each frame's own)
     size_frames: int = 60            # a track's metric palm radius: the median over its last this many open,
     #                                  unobstructed views (scales the palm-centre rule; 0: this frame's radius)
     smoothing: bool = True
@@ -198,6 +201,7 @@ class _Track:
         self.tips_ref = None             # ... and those of the first frame of the current still run
         self.spans = collections.deque(maxlen=max(1, int(settings.span_frames)))
         self.d0 = None                   # the disparity its dense stereo was centred on last (right_features="depth")
+        self.far_webs = collections.deque(maxlen=max(1, int(settings.web_frames)))  # web_far_m of recent frames
 
     def radius_m(self):
         """The hand's metric palm radius from its recent open, unobstructed views (None until seen)."""
@@ -362,7 +366,11 @@ class Tracker:
                                  prior_center=None if prev is None or prev.position is None
                                  else self.rig.R1 @ prev.position,
                                  anchor=prev is not None and prev.role == "anchor",
-                                 span_limit_m=self._span_limit(prev, hl[i]))
+                                 span_limit_m=self._span_limit(prev, hl[i]),
+                                 far_webs=None if prev is None or not self.settings.web_frames
+                                 else list(prev.far_webs))
+                if sh is not None and prev is not None and sh.web_far_m is not None and self.settings.web_frames:
+                    prev.far_webs.append(float(sh.web_far_m))
                 if prev is not None and depth_pairs is not None:
                     prev.d0 = d0
                 if sh is not None and prev is not None and self.settings.span_frames:
