@@ -66,6 +66,9 @@ class StereoSettings:
     #                                 -> 2 modes
     plane_source: str = "outline"   # palm plane from: "outline" (silhouette band), "palm" (palm disc), "both"
     outline_depth_m: float = 0.0085 # outline (mid-plane) -> palm front surface, towards the camera
+    center_mid_plane: bool = True   # the palm centre (from the silhouette) lifted onto the outline's mid-plane,
+    #                                 then moved along the normal to the front (not along its view ray: on a hand
+    #                                 tilted by a the ray lands outline_depth_m x tan(a) to the side, 8.5 mm at 45 deg)
     palm_faces_camera: bool = True
     dense_outline_px: float = 16.0  # outline disparity: working resolution in pixels across the palm radius
     dense_phases: int = 1           # outline sweep at this many phases of the right view's k x k block grid,
@@ -1181,6 +1184,9 @@ WEB_MIN_FINGER_W = 0.8  # the far end (middle fingertip) at least this many palm
 #                         (an adult's middle finger, web to tip, is ~0.85-1.05 palm widths; the synthetic hands'
 #                         1.0-1.35): a shorter 'finger' is a web filled in by a skin-coloured background (static53:
 #                         0.65-0.74) or a curled finger (whose far end says nothing of the centre)
+WEB_MIN_FRAMES = 3  # a track's far end -> centre distance from its webs counts once measured in this many frames
+#                     (stereo_hand's far_webs; one odd frame - two hands merged, a finger taken for the far end -
+#                     would otherwise set it for every frame after)
 WEB_SLICES = (0.2, 0.4, 0.6, 0.8)  # palm-width slices this many palm radii below the deepest finger web
 
 
@@ -1189,6 +1195,17 @@ def _slice_crossings(s, t, s0):
     s2, t2 = np.concatenate([s[1:], s[:1]]), np.concatenate([t[1:], t[:1]])  # np.roll(-1)
     cr = (s - s0) * (s2 - s0) < 0
     return t[cr] + (s0 - s[cr]) / (s2[cr] - s[cr]) * (t2[cr] - t[cr])
+
+
+def _front_from_mid(point, normal, front_shift) -> np.ndarray:
+    """``point`` on the palm's front plane (normal ``normal``), which lies ``front_shift`` (3,) from the mid-plane:
+    the mid-plane point on the same view ray (from the camera at the origin), moved by ``front_shift``. Unchanged
+    when the ray runs along the plane."""
+    point = np.asarray(point, np.float64)
+    den = float(normal @ point)
+    if abs(den) < 1e-9:
+        return point
+    return point * (1.0 - float(normal @ front_shift) / den) + front_shift
 
 
 def _mid_mean(values) -> float:
@@ -1309,7 +1326,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
     other than open in this frame (fingers hidden behind the other hand). ``far_webs``: the track's recent
     far end -> palm centre distances measured from the finger webs (StereoHand.web_far_m; a list, maybe empty):
     the open hand's centre is then put the middle-half mean (_mid_mean) of those and this frame's distance from
-    the far end (a hand's
+    the far end, once there are WEB_MIN_FRAMES of them (else this frame's own) (a hand's
     anatomy does not change; one frame's webs flicker with the silhouette). Returns None when it fails the depth
     gate."""
     from .pose import ray_plane
@@ -1325,6 +1342,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
         scale_r = radius * rig.f / float(rig.calib.K1[0, 0])
     samples = np.zeros((0, 3))
     span_m = None
+    front_shift = None  # the plane's move from the outline's mid-plane to the palm's front (3,), when made
     plane = None
     inliers = 0
     cnt = None  # the rectified left contour, once
@@ -1393,7 +1411,8 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             point, nrm = plane
             towards = nrm if np.dot(nrm, point) < 0 else -nrm
             sign = 1.0 if settings.palm_faces_camera else -1.0
-            plane = (point + sign * outline_share * settings.outline_depth_m * towards, nrm)
+            front_shift = sign * outline_share * settings.outline_depth_m * towards
+            plane = (point + front_shift, nrm)
     ray = rig.ray(pl)
     center = None
     normal = None
@@ -1433,8 +1452,9 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                     if webbed is not None and top is not None:
                         web_far = float((top - webbed) @ axis)
                 k_r = settings.center_from_tip_r * r3
-                if far_webs is not None and (len(far_webs) or web_far is not None):
-                    k_r = _mid_mean(list(far_webs) + ([web_far] if web_far is not None else []))
+                seen = list(far_webs or []) + ([web_far] if web_far is not None else [])
+                if len(seen) >= WEB_MIN_FRAMES:
+                    k_r = _mid_mean(seen)
                 elif web_far is not None:
                     k_r = web_far
                 ok = False
@@ -1451,6 +1471,11 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                 if settings.center_across:
                     wmax = settings.center_across_still_width if span_limit_m is not None else CENTER_ACROSS_MAX_W
                     center = _center_across(rig, cnt, center, normal, axis, r3, wmax)
+    if center is not None and front_shift is not None and settings.center_mid_plane:
+        # the silhouette (its distance-transform centre, outline, webs, far end) is the hand's mid-plane seen from
+        # the camera: its point on the mid-plane, moved out along the normal to the palm's front, not along the
+        # view ray (which on a tilted hand lands half a thickness x tan(tilt) to the side)
+        center = _front_from_mid(center, normal, front_shift)
     tips_l = rig.rectify_points("left", _pts(hl, "fingertips"))
     tips_r = rig.rectify_points("right", _pts(hr, "fingertips"))
     vall_l = rig.rectify_points("left", _pts(hl, "valleys"))

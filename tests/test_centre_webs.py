@@ -80,3 +80,23 @@ def test_mid_mean_is_robust_and_moves_by_small_steps():
     steps = np.abs(np.diff([_mid_mean(s) for s in seq]))
     assert steps.max() < 0.5 * (b - a)
     assert np.abs(np.diff([np.median(s) for s in seq])).max() >= 0.5 * (b - a)
+
+
+def test_centre_seen_on_the_mid_plane_moves_to_the_front_along_the_normal_not_the_ray():
+    from blender_handar.stereo import _front_from_mid
+
+    a = np.radians(40.0)
+    n = np.array([np.sin(a), 0.0, -np.cos(a)])       # a palm tilted by 40 deg about the image's vertical
+    M = np.array([0.05, 0.02, 0.45])                 # the silhouette's point on the mid-plane
+    d = 0.0085
+    shift = d * n                                    # n points towards the camera here (n @ M < 0)
+    assert n @ M < 0
+    P = M * (float(n @ (M + shift)) / float(n @ M))  # its view ray meets the front plane here ...
+    assert abs(n @ P - n @ (M + shift)) < 1e-12
+    assert np.linalg.norm((P - M) - (P - M) @ n * n) > 0.5 * d * np.tan(a)   # ... a good way to the side
+    Q = _front_from_mid(P, n, shift)
+    assert np.allclose(Q, M + shift, atol=1e-12)     # the same point of the palm, half a thickness out
+    # a palm facing the camera square on: the ray and the normal agree
+    n0 = np.array([0.0, 0.0, -1.0])
+    P0 = np.array([0.0, 0.0, 0.4])
+    assert np.allclose(_front_from_mid(P0, n0, d * n0), P0)
