@@ -35,8 +35,13 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    has separate pieces in bands at 35/55/75 % of its length (a V of spread fingers joined at the roots).
    (b) A block of touching fingers: when the body reaches more than ``BLOCK_START`` + ``BLOCK_LEN`` r from c along
    the finger direction (and at least ``BLOCK_VS_TIPS`` of the farthest separate fingertip's distance), the part
-   beyond ``BLOCK_START`` r is a block of fingers held together and counts round(width / ``GROUP_WIDTH`` r) (1-4)
-   - unless it is wider than ``1 / BLOCK_ELONG`` times its length (a fist's knuckles seen from the front).
+   beyond ``BLOCK_START`` r is a block of fingers held together - unless it is wider than ``1 / BLOCK_ELONG`` times
+   its length (a fist's knuckles seen from the front). A long block (at least ``BLOCK_FINE_ELONG`` times as long as
+   wide, and reaching ``BLOCK_FINE_LEN`` r beyond the palm's end or found by the second look below) is extended
+   fingers and counts as many as fit side by side: floor(width / ``BLOCK_FINGER`` r) (1-5; touching fingers are
+   narrower than free ones: synthetic blocks of four are 1.39-1.48 r wide, a fifth, the thumb held along them,
+   makes 1.8 r; real 64x64 silhouettes' pairs held together 1.01 r); a shorter one, which may be a fist's row of
+   knuckles seen from above, counts round(width / ``GROUP_WIDTH`` r) (1-4).
    Second look: fingers held together widen the top of the palm, so the palm circle can sit at the knuckles and
    the block then reaches less than ``BLOCK_LEN`` r beyond ``BLOCK_START``; when the arm enters the picture with a
    clear wrist far below the circle (the first slice narrower than ``WRIST_DROP`` palm widths, the forearm staying
@@ -68,8 +73,11 @@ A lone thumb pointing along the hand (thumbs-up) counts 1 and reads as the index
 ending near the palm like a sideways index on a fist seen from the side (tracker masks of real pointing show tips
 at 2.2-2.4 r, 1.1-1.3 r long, 0.45-0.57 r wide; thumbs-up 2.0-2.4 r, 0.9-1.2 r, 0.5-0.6 r). A thumb folded across
 the palm whose tip shows at the side (tip < 1.9 r, < 0.8 r out) counts as extended: real silhouettes' extended
-thumbs are as short. Counting touching fingers by width cannot tell 2 from 4 reliably (synthetic blocks of four
-fingers are 1.42-1.50 r wide, real silhouettes' pairs 1.13-1.41 r).
+thumbs are as short (a relative rule was tried: the nearest of three or more tips under half the second-farthest
+tip's distance; synthetic folded thumbs lie at 0.44-0.47 of it, the short extended thumbs of the tracker's open
+hands at 0.46-0.48: not separable). Counting touching fingers by width cannot tell 2 from 4 reliably on short
+blocks (real silhouettes' side views of two fingers together reach 1.41 r) and a block of fingers curled halfway
+('relaxed') counts like extended ones.
 """
 
 from __future__ import annotations
@@ -94,6 +102,9 @@ FINGER_WIDTH = 0.5   # one finger's width (a residual component counts by its wi
 FINGER_WIDTH_MAX = 0.55  # ... as measured on the hand's two narrowest separate fingers, at most
 WIDTH_ROUND = 0.3    # a component w finger widths wide counts floor(w + 0.3) fingers (roots look wider)
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
+BLOCK_FINGER = 0.34  # a long block of fingers held together counts floor(width / this r): as many as fit side by side
+BLOCK_FINE_ELONG = 0.95  # ... long: at least this many times as long as wide and reaching BLOCK_FINE_LEN r beyond
+BLOCK_FINE_LEN = 1.9     # the palm's end (or found by the wrist's second look); else round(width / GROUP_WIDTH)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
 BLOCK_LEN = 1.0      # a block of touching fingers reaches at least this far beyond BLOCK_START
 BLOCK_FAR = 3.8     # a block reaching farther than this from the palm centre is the hand beyond a forearm circle
@@ -901,7 +912,12 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                 # they taper and the little finger ends first)
                 lo2, hi2 = b0 + KNUCKLE_BASE[0] * (reach - b0), b0 + KNUCKLE_BASE[1] * (reach - b0)
                 wn = max(width, float(((bp >= lo2) & (bp <= hi2)).sum()) / max(hi2 - lo2, 1.0))
-            nb = min(max(round(wn / (GROUP_WIDTH * r)), 1), 4)
+            if reach - b0 >= BLOCK_FINE_ELONG * width and (second or reach - b0 >= BLOCK_FINE_LEN * r):
+                # (a long block is fingers: touching fingers are narrower than free ones, as many count as fit)
+                nb = min(max(math.floor(wn / (BLOCK_FINGER * r)), 1), 5)
+            else:
+                # (a short one may be a fist's knuckles row: counted as before, by GROUP_WIDTH)
+                nb = min(max(round(wn / (GROUP_WIDTH * r)), 1), 4)
         else:
             width = None
         if width is not None and second and width > KNUCKLE_NARROW * 2.0 * r:
