@@ -38,10 +38,11 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    beyond ``BLOCK_START`` r is a block of fingers held together - unless it is wider than ``1 / BLOCK_ELONG`` times
    its length (a fist's knuckles seen from the front). A long block (at least ``BLOCK_FINE_ELONG`` times as long as
    wide, and reaching ``BLOCK_FINE_LEN`` r beyond the palm's end or found by the second look below) is extended
-   fingers and counts as many as fit side by side: floor(width / ``BLOCK_FINGER`` r) (1-5; touching fingers are
-   narrower than free ones: synthetic blocks of four are 1.39-1.48 r wide, a fifth, the thumb held along them,
-   makes 1.8 r; real 64x64 silhouettes' pairs held together 1.01 r); a shorter one, which may be a fist's row of
-   knuckles seen from above, counts round(width / ``GROUP_WIDTH`` r) (1-4).
+   fingers and counts as many as fit side by side: floor(width / ``BLOCK_FINGER`` r) (1-4; touching fingers are
+   narrower than free ones: synthetic blocks of four are 1.39-1.48 r wide, real 64x64 silhouettes' pairs held
+   together 1.01 r; not 5: four fingers drawn as wide as free ones, 1.8 r, are as wide as four with the thumb held
+   along them); a shorter one, which may be a fist's row of knuckles seen from above, counts
+   round(width / ``GROUP_WIDTH`` r) (1-4).
    Second look: fingers held together widen the top of the palm, so the palm circle can sit at the knuckles and
    the block then reaches less than ``BLOCK_LEN`` r beyond ``BLOCK_START``; when the arm enters the picture with a
    clear wrist far below the circle (the first slice narrower than ``WRIST_DROP`` palm widths, the forearm staying
@@ -102,7 +103,7 @@ FINGER_WIDTH = 0.5   # one finger's width (a residual component counts by its wi
 FINGER_WIDTH_MAX = 0.55  # ... as measured on the hand's two narrowest separate fingers, at most
 WIDTH_ROUND = 0.3    # a component w finger widths wide counts floor(w + 0.3) fingers (roots look wider)
 GROUP_WIDTH = 0.45   # width of one finger within a block of touching fingers (4 together span about the palm)
-BLOCK_FINGER = 0.34  # a long block of fingers held together counts floor(width / this r): as many as fit side by side
+BLOCK_FINGER = 0.34  # a long block of fingers held together counts floor(width / this r) (1-4): as many as fit
 BLOCK_FINE_ELONG = 0.95  # ... long: at least this many times as long as wide and reaching BLOCK_FINE_LEN r beyond
 BLOCK_FINE_LEN = 1.9     # the palm's end (or found by the wrist's second look); else round(width / GROUP_WIDTH)
 BLOCK_START = 1.0    # along the hand axis the palm ends about here; body beyond it is a block of fingers
@@ -914,7 +915,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                 wn = max(width, float(((bp >= lo2) & (bp <= hi2)).sum()) / max(hi2 - lo2, 1.0))
             if reach - b0 >= BLOCK_FINE_ELONG * width and (second or reach - b0 >= BLOCK_FINE_LEN * r):
                 # (a long block is fingers: touching fingers are narrower than free ones, as many count as fit)
-                nb = min(max(math.floor(wn / (BLOCK_FINGER * r)), 1), 5)
+                nb = min(max(math.floor(wn / (BLOCK_FINGER * r)), 1), 4)
             else:
                 # (a short one may be a fist's knuckles row: counted as before, by GROUP_WIDTH)
                 nb = min(max(round(wn / (GROUP_WIDTH * r)), 1), 4)
