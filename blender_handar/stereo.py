@@ -1184,6 +1184,9 @@ WEB_MIN_FINGER_W = 0.8  # the far end (middle fingertip) at least this many palm
 #                         (an adult's middle finger, web to tip, is ~0.85-1.05 palm widths; the synthetic hands'
 #                         1.0-1.35): a shorter 'finger' is a web filled in by a skin-coloured background (static53:
 #                         0.65-0.74) or a curled finger (whose far end says nothing of the centre)
+WEB_MIN_NEIGHBOUR_R = 1.0  # a web's two neighbouring fingertips lie at least this many palm radii beyond it along
+#                            +Y (an adult's little finger ~1.4 radii; 'webs' between a fingertip and a background
+#                            leak next to it are not: fresh synthetic static seed 71, 6 of 23 frames)
 WEB_MIN_FRAMES = 3  # a track's far end -> centre distance from its webs counts once measured in this many frames
 #                     (stereo_hand's far_webs; one odd frame - two hands merged, a finger taken for the far end -
 #                     would otherwise set it for every frame after)
@@ -1220,7 +1223,7 @@ def _center_from_webs(rig: StereoRig, cnt, valleys, tips, thumb, center, normal,
     """The palm centre ``k`` palm widths below the deepest finger web along +Y (on the plane), or None.
 
     Finger webs: the valleys lying (across the hand) between two neighbouring fingertips other than the thumb's,
-    within 0.5 palm radii (along +Y) of the highest one (the thumb-index valley lies about a radius lower); at
+    both at least WEB_MIN_NEIGHBOUR_R radii beyond the valley along +Y, within 0.5 palm radii (along +Y) of the highest one (the thumb-index valley lies about a radius lower); at
     least two are needed. The palm's width: the median over slices 0.2-0.8 radii below the deepest web (the
     nearest outline crossings on either side of the webs' mean across-position; a slice counts at 1.5-2.4 radii,
     at least two must). ``far``: the far end (3D, on the plane): None unless it lies WEB_MIN_FINGER_W palm widths
@@ -1237,10 +1240,13 @@ def _center_from_webs(rig: StereoRig, cnt, valleys, tips, thumb, center, normal,
         return None
     s, t = (P - center) @ axis, (P - center) @ across
     n, m = len(cnt), len(valleys)
-    tt = np.sort(t[n + m:])
+    o = np.argsort(t[n + m:])
+    tt, st = t[n + m:][o], s[n + m:][o]          # the fingertips in order across the hand
     sv, tv = s[n:n + m], t[n:n + m]
     k_ = np.searchsorted(tt, tv)
-    web = (k_ > 0) & (k_ < len(tt))              # between two neighbouring fingertips (across the hand)
+    web = (k_ > 0) & (k_ < len(tt))              # between two neighbouring fingertips (across the hand) ...
+    k1 = np.clip(k_, 1, len(tt) - 1)
+    web &= np.minimum(st[k1 - 1], st[k1]) - sv >= WEB_MIN_NEIGHBOUR_R * r3  # ... which both lie beyond it
     if web.sum() < 2:
         return None
     sv, tv = sv[web], tv[web]
