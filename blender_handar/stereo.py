@@ -1184,9 +1184,11 @@ WEB_MIN_FINGER_W = 0.8  # the far end (middle fingertip) at least this many palm
 #                         (an adult's middle finger, web to tip, is ~0.85-1.05 palm widths; the synthetic hands'
 #                         1.0-1.35): a shorter 'finger' is a web filled in by a skin-coloured background (static53:
 #                         0.65-0.74) or a curled finger (whose far end says nothing of the centre)
-WEB_MIN_NEIGHBOUR_R = 1.0  # a web's two neighbouring fingertips lie at least this many palm radii beyond it along
-#                            +Y (an adult's little finger ~1.4 radii; 'webs' between a fingertip and a background
-#                            leak next to it are not: fresh synthetic static seed 71, 6 of 23 frames)
+WEB_MIN_NEIGHBOUR_R = 0.6  # a web's two neighbouring fingertips lie at least this many palm radii beyond it along
+#                            +Y (an adult's little finger ~1.4 radii, less when flexed or foreshortened; 'webs'
+#                            between a fingertip and a background leak next to it are not: on the fresh synthetic
+#                            static seed 71 their margins are -0.6..0.5 radii, on demo seed 76 the true webs'
+#                            0.74-3.5; 1.0 gives the same 19-session tables)
 WEB_MIN_FRAMES = 3  # a track's far end -> centre distance from its webs counts once measured in this many frames
 #                     (stereo_hand's far_webs; one odd frame - two hands merged, a finger taken for the far end -
 #                     would otherwise set it for every frame after)

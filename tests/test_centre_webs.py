@@ -64,9 +64,9 @@ def test_no_centre_without_two_webs_or_with_fingers_too_short_for_the_palm():
     assert _run(rig, outline, valleys[:1] + valleys[3:], tips) is None   # one finger web (fingers held together)
     far = np.array([-0.01, -0.08, Z])                                    # the middle fingertip, 8 cm up
     assert _run(rig, outline, valleys, tips, far=far) is not None        # an 80 mm finger on an 80 mm palm
-    # webs filled 35 mm up (a skin-coloured background between the fingers): their neighbouring fingertips only
-    # 25-45 mm beyond them (less than a palm radius): not webs
-    outline, valleys, tips = _hand(webs=(0.035, 0.035, 0.035))
+    # webs filled 50 mm up (a skin-coloured background between the fingers): their neighbouring fingertips only
+    # 10-25 mm beyond them (0.25-0.6 palm radii): at most one counts as a web
+    outline, valleys, tips = _hand(webs=(0.05, 0.05, 0.05))
     assert _run(rig, outline, valleys, tips) is None
     # longer fingers next to them (45-55 mm), but the far end 55 mm beyond the deepest web on an 80 mm palm:
     # too short a middle finger - counted only when nobody says where the far end is
