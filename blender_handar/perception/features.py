@@ -54,6 +54,11 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    block's far end (kept when fingers stand out from there).
    (c) A lone finger pointing more than ``SIDE_ANGLE`` degrees from the axis (only a thumb can) counts only when
    its tip reaches ``SIDE_TIP_MIN`` r: a thumb lying across a fist sticks out sideways but stays near the palm.
+   (d) Two fingers and a stub: of exactly three separate single fingers, the one with the nearest tip is a thumb
+   folded across the palm (or a curled finger) showing at the side, and does not count, when its tip lies nearer
+   to c than ``FOLDED_TIP`` times the nearer of the other two tips and it is shorter than ``FOLDED_LEN`` times the
+   shorter of them (real silhouettes' correctly counted three-finger hands: >= 0.65 and >= 0.51; their peace signs
+   with a stub, synthetic 'two' with the thumb folded: 0.44-0.52 and 0.30-0.45).
    The total is at most 5.
 4. Thumb: the outermost tip when it stands apart from the others by more than 28 degrees (or a lone finger more
    than 55 degrees from the hand axis); handedness follows from the thumb's side, assuming the palm faces the
@@ -73,10 +78,10 @@ knuckles touch the top border can still take that border for the arm's entry whe
 A lone thumb pointing along the hand (thumbs-up) counts 1 and reads as the index (``point``): short, thick and
 ending near the palm like a sideways index on a fist seen from the side (tracker masks of real pointing show tips
 at 2.2-2.4 r, 1.1-1.3 r long, 0.45-0.57 r wide; thumbs-up 2.0-2.4 r, 0.9-1.2 r, 0.5-0.6 r). A thumb folded across
-the palm whose tip shows at the side (tip < 1.9 r, < 0.8 r out) counts as extended: real silhouettes' extended
-thumbs are as short (a relative rule was tried: the nearest of three or more tips under half the second-farthest
-tip's distance; synthetic folded thumbs lie at 0.44-0.47 of it, the short extended thumbs of the tracker's open
-hands at 0.46-0.48: not separable). Counting touching fingers by width cannot tell 2 from 4 reliably on short
+the palm whose tip shows at the side (tip < 1.9 r, < 0.8 r out) counts as extended unless rule 3d applies (beside
+exactly two raised fingers): real silhouettes' extended thumbs are as short, and beside three or four fingers the
+short extended thumbs of the tracker's open hands (depth-gated masks) lie at 0.46-0.48 of the second-farthest tip,
+as near as synthetic folded ones (0.44-0.47). Counting touching fingers by width cannot tell 2 from 4 reliably on short
 blocks (real silhouettes' side views of two fingers together reach 1.41 r) and a block of fingers curled halfway
 ('relaxed') counts like extended ones.
 """
@@ -140,6 +145,9 @@ HINT_NEAR = 1.5      # ... and a wide part's centre lies within this (r) of it
 SIDE_ANGLE = 90.0    # a lone finger pointing further than this from the hand axis (sideways or back) can only be
 SIDE_TIP_MIN = 2.0   # the thumb, and it counts only when its tip reaches this far (r): a thumb lying across a fist
 #                      sticks out sideways too, but stays near the palm
+FOLDED_TIP = 0.58    # of exactly three separate single fingers, the one with the nearest tip is a folded thumb (or
+FOLDED_LEN = 0.5     # a curled finger) showing at the side when its tip lies nearer to c than FOLDED_TIP x the nearer
+#                      of the other two tips and it is shorter than FOLDED_LEN x the shorter of the other two fingers
 
 
 @dataclass
@@ -863,6 +871,14 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
                 # count the runs crossing bands at several heights (touching fingers stay one run: width rules)
                 sel = f_["sel"]
                 f_["n"] = max(f_["n"], min(4, _band_runs(xs[sel], ys[sel], dfb, f_["len"], r)))
+        if len(fingers) == 3 and all(f_["n"] == 1 for f_ in fingers):
+            # two fingers and a stub: the protrusion with the nearest tip, shorter than FOLDED_LEN x and with its tip
+            # nearer to c than FOLDED_TIP x the nearer of the other two, is a thumb folded across the palm (or a
+            # curled finger) showing at the side
+            srt = sorted(fingers, key=lambda f_: f_["dtip"])
+            if srt[0]["dtip"] < FOLDED_TIP * srt[1]["dtip"] \
+                    and srt[0]["len"] < FOLDED_LEN * min(srt[1]["len"], srt[2]["len"]):
+                fingers = srt[1:]
     # 3b. a block of fingers held together: the body reaching far beyond the palm along the hand axis; it counts
     # by the width it spans
     # (the distance towards the fingers is -along: the comparisons below are written on along, exactly the same)
