@@ -68,6 +68,8 @@ Method (every length is in palm radii r, r = the largest inscribed circle from t
    together. When the forearm is in view with a clear wrist (the narrowest slice 0.6-2.4 r towards the arm,
    narrower than ``PALM_WRIST_NARROW`` palm widths), the centre is moved along the axis to ``PALM_FROM_WRIST`` r
    above the wrist (by at most 0.8 r).
+6. Valleys (the webs between fingers, reported, not counted): convexity defects deeper than ``VALLEY_DEPTH`` r,
+   within 2.2 r of c and not more than 0.5 r towards the wrist.
 
 Known limits: fingers hidden behind the other hand (pieces further than ``PIECE_GAP`` r from the hand are dropped,
 and HandDetector passes each blob alone, without such pieces); a thumb held against the side of the palm is not
@@ -103,6 +105,12 @@ TOP_ENTRY_RECHECK = True  # a hand read as 0 fingers with its "arm" entering thr
 #                           again without that entry (fingers leaving the picture, the arm cut inside it by a sleeve)
 FINGER_ELONG = 0.9   # ... and is at least this many times as long as wide
 TIP_MIN = 1.5        # a fingertip lies at least this far from the palm centre
+VALLEY_DEPTH = 0.3  # x r: a convexity defect this deep (within 2.2 r of c, not towards the wrist) is a valley between
+# fingers. 0.5 before: fingers held a little apart leave shallow webs, and the segmented masks fill the shadowed V
+# between fingers (webs 5-13 mm higher than on the true masks), so the tracker's finger-web centre rule
+# (stereo.center_from_webs) seldom had two. Measured at 0.3 (19 tracking sessions): held-out static 23 centre
+# 10.7 -> 6.6 mm, the others within 0.2 mm; counts, postures, real-photo and silhouette benches unchanged (valleys
+# are reported, not counted)
 WRIST_CUT = 1.15     # pixels further than this along the wrist direction are forearm
 FINGER_WIDTH = 0.5   # one finger's width (a residual component counts by its width)
 FINGER_WIDTH_MAX = 0.55  # ... as measured on the hand's two narrowest separate fingers, at most
@@ -1071,7 +1079,7 @@ def _analyse(m: np.ndarray, ox: float, oy: float, iw: float, ih: float, force=No
             defects = None
         if defects is not None:
             dfs = defects[:, 0]
-            for s_, e_, f_, dpt in dfs[dfs[:, 3] / 256.0 > 0.5 * r]:   # (the depth test first, for all at once)
+            for s_, e_, f_, dpt in dfs[dfs[:, 3] / 256.0 > VALLEY_DEPTH * r]:   # (the depth test first, for all at once)
                 p = cnt[f_, 0].astype(np.float64)
                 if math.hypot(p[0] - c[0], p[1] - c[1]) < 2.2 * r \
                         and (p[0] - c[0]) * wdir[0] + (p[1] - c[1]) * wdir[1] < 0.5 * r:
