@@ -16,6 +16,24 @@ shift of a skin-coloured picture turns the hand grey). The wall look (:meth:`Han
 picture's uniform regions finely in (Y, Cr, Cb) (:func:`.skin.uniform_wall`), takes them out, and segments the rest
 by the learnt chroma model on the picture's own chroma. It runs only when nothing was found (never on the 24 real
 photos, which keep their first look and their speed).
+
+When the first look is unsure (its first hand's posture confidence below ``BORDER_BELOW``) or empty, the border look
+(:meth:`HandDetector._border_look`) segments the picture again with the room's colours (the non-skin side of the
+chroma model) read in a band along the picture's border (:func:`.skin.border_band`, ``IMAGE_BORDER`` of the short
+side) instead of over the whole picture. Physical ground: the room surrounds the hands and runs along the border,
+while a hand (or a forearm) crosses the border over a short stretch only; a close hand, or a hand beside furniture
+of its own colour, makes its colour common in the whole picture, and the whole-picture model suppresses it with the
+furniture. Measured on the synthetic postures renders (pixels of the hands with skin probability >= 60 at work
+resolution, 72 scenes of seeds 3/5/7): 0.30 -> 0.41, background pixels over the threshold per hand pixel unchanged
+(mean 0.37). Used for every picture it lost two fists of the 24 real photos (a whole bare forearm became skin and
+the palm circle went to the elbow) and added two false hands, so it is a second look only. Its hands replace the
+first look's when the first of them scores higher (score x posture confidence) and is not the same hand (its
+contour does not hold the first look's palm centre: the same hand re-read keeps the first look's reading - a real
+fist at posture confidence 0.45 was re-read as one finger at 0.9). Measured (``tools/bench_perception.py --only
+synth``, count / postures / false hands): seed 5 35.0 -> 36.7 %, 40.0 -> 43.6 %, 17 -> 20; seed 3 24.2 -> 26.7 %,
+22.0 -> 32.0 %, 61 -> 54; seed 7 30.0 -> 30.8 %, 34.5 % =, 31 -> 34; held-out seed 11 20.0 % =, 36.4 -> 40.0 %,
+70 -> 66; the 24 real photos, their leave-one-out run and the darkened photos unchanged (not on under-exposed
+pictures: there it lost 3 of 44 spotlit counts).
 """
 
 from __future__ import annotations
@@ -64,6 +82,15 @@ FACE_SKIN_MIN = 0.05  # a face box whose inner ellipse has fewer skin-probable p
 # taught the person model nothing: its learning takes skin-probable pixels only). Measured (skin share of the inner
 # ellipse): real faces 0.24-0.78 (a bearded face with glasses 0.24), synthetic cartoon faces 0.88-1.0, Haar boxes on
 # plain synthetic walls 0.00
+IMAGE_BORDER = 0.15  # the border look reads the picture's own colours (the non-skin side of the chroma model) in
+# a band of this share of the short side along the border, not over the whole picture (skin.border_band)
+BORDER_LOOK = True   # an unsure or empty first look: one more look with the room's colours read along the border
+BORDER_BELOW = 0.72  # ... when the first hand's posture confidence is below this (or no hand was found), in a
+# well-exposed picture (an under-exposed one's normalised room is noisy: measured on the spotlit darkened photos,
+# the border look there lost 3 of 44 counts)
+BORDER_SAME_KEEPS = True
+BORDER_MARGIN = 0.0  # the border look's first hand replaces the first look's when its score x confidence is higher
+# by more than this
 WALL_EDGE = 12  # chroma levels: the 3x3 chroma range above which a pixel is a mixed edge pixel (see _wall_look)
 
 
@@ -599,6 +626,8 @@ class HandDetector:
             # mean up) may still be too dark for the chroma model - look once more with the exposure normalised
             if float(self._gray[::8, ::8].mean()) < DIM_RETRY_BELOW:   # (_look's grey of ``small``)
                 hands, small, s, faces, _ = self._look(bgr, (w, h), DIM_RETRY_BELOW)
+        if BORDER_LOOK and self._exposure_gamma >= 1.0 and (not hands or hands[0].confidence < BORDER_BELOW):
+            hands = self._border_look(small, s, faces, (w, h), hands)
         walled = False
         if self.wall_look and not hands:
             more = self._wall_look(small, s, faces, (w, h))
@@ -681,6 +710,32 @@ class HandDetector:
                  and self._border_contact(hd) <= WALL_MAX_BORDER * hd.palm_radius * s]
         if not hands:
             self.last_candidates, self._last_lab = cand, lab
+        return hands
+
+    def _border_look(self, small: np.ndarray, s: float, faces: list, full_wh, hands: list) -> list:
+        """Hands segmented with the room's colours read along the picture's border (see IMAGE_BORDER) instead of
+        over the whole picture; they replace ``hands`` (the first look's) when the first of them is more clearly a
+        hand (score x posture confidence)."""
+        ycc = getattr(self, "_ycc", None)
+        if ycc is None or ycc.shape[:2] != small.shape[:2]:
+            return hands
+        keep = self.skin.image_border
+        self.skin.image_border = IMAGE_BORDER
+        try:
+            p = self.skin.probability(small, ycc)
+        finally:
+            self.skin.image_border = keep
+        cand, lab = self.last_candidates, getattr(self, "_last_lab", None)
+        more = self._hands_from_small_mask(self._candidate_mask(p, faces), s, faces, full_wh)
+        q = (lambda hs: hs[0].score * hs[0].confidence if hs else 0.0)
+        if more and hands and BORDER_SAME_KEEPS:
+            cx, cy = hands[0].palm_center
+            if cv2.pointPolygonTest(more[0].contour.reshape(-1, 1, 2).astype(np.float32), (float(cx), float(cy)),
+                                    False) >= 0:
+                more = []   # the same hand read again: the first look's reading stays
+        if more and q(more) > q(hands) + BORDER_MARGIN:
+            return more
+        self.last_candidates, self._last_lab = cand, lab
         return hands
 
     def _relearn_hands(self, hands: list, s: float, faces: list, full_wh) -> list:

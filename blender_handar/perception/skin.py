@@ -15,7 +15,9 @@ histograms over (Cr, Cb) of YCrCb (128x128 bins, i.e. 2 levels per bin).
 * N = the bundled non-skin histogram (with a flat share ``NONSKIN_FLOOR``: a colour the training photos rarely
   showed as background - a pink shirt, wood - is not thereby near-certain skin) mixed with *this image's* own
   colour histogram: colours that fill much of the picture (walls, doors) are made less likely to be skin, colours
-  that are skin-like and rare (the hand) stand out.
+  that are skin-like and rare (the hand) stand out. With ``image_border`` > 0 (the detector's border look) the
+  picture's own colours are read along its border only (:func:`border_band`): the room runs along the border, a hand
+  crosses it over a short stretch, so a close hand's own colour is no longer counted as the room's.
 """
 
 from __future__ import annotations
@@ -208,11 +210,23 @@ def chroma_hist(ycc: np.ndarray, mask: np.ndarray | None = None, bins: int = BIN
     return cv2.calcHist([ycc], [1, 2], mask, [bins, bins], [0, 256, 0, 256])
 
 
+def border_band(ycc: np.ndarray, share: float) -> np.ndarray:
+    """0/255 mask of the pixels of ``ycc`` within ``share`` x its short side of its border, with 25 < Y < 250 (the
+    pixels :func:`chroma_hist` counts by default)."""
+    h, w = ycc.shape[:2]
+    b = max(1, int(share * min(h, w)))
+    m = cv2.inRange(np.ascontiguousarray(ycc), (26, 0, 0), (249, 255, 255))
+    if 2 * b < h and 2 * b < w:
+        m[b:h - b, b:w - b] = 0
+    return m
+
+
 class SkinModel:
     """Bayesian chroma skin model with person adaptation. ``probability(bgr)`` -> uint8 0..255 map."""
 
     def __init__(self, model_path: str = MODEL_PATH, prior: float = 0.12, image_weight: float = 0.6,
-                 person_weight: float = 0.6, forget: float = 0.3, model: tuple | None = None):
+                 person_weight: float = 0.6, forget: float = 0.3, model: tuple | None = None,
+                 image_border: float = 0.0):
         self.generic_skin, self.generic_non = model if model is not None else load_model(model_path)
         if NONSKIN_FLOOR > 0:
             n = self.generic_non
@@ -221,6 +235,9 @@ class SkinModel:
         self.image_weight = image_weight
         self.person_weight = person_weight
         self.forget = forget
+        # > 0: the picture's own colours (the non-skin side) are read in a band of this share of its short side
+        # along its border (:func:`border_band`; the detector's border look); 0: over the whole picture
+        self.image_border = float(image_border)
         self.person: np.ndarray | None = None
         self._blur = (5, 5)
 
@@ -255,7 +272,8 @@ class SkinModel:
             s = (1 - self.person_weight) * s + self.person_weight * self.person
         n = self.generic_non
         if self.image_weight > 0:
-            hi = chroma_hist(ycc[::2, ::2])
+            sub = ycc[::2, ::2]
+            hi = chroma_hist(sub, border_band(sub, self.image_border)) if self.image_border > 0 else chroma_hist(sub)
             hi = cv2.GaussianBlur(hi, self._blur, 1.2)
             hi /= max(float(hi.sum()), 1e-9)
             # a colour common in this picture is less likely skin, but by at most MAX_ODDS_DROP: a hand that
