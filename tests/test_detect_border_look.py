@@ -90,3 +90,19 @@ def test_the_border_look_keeps_the_first_looks_reading_of_the_same_hand(monkeypa
     monkeypatch.setattr(detector, "BORDER_SAME_KEEPS", False)
     again = det._border_look(small, s, [], (640, 480), [weak])
     assert again[0] is not weak and again[0].extended_fingers == 5
+
+
+def test_the_border_look_replaces_a_piece_of_the_same_hand():
+    """The first look saw only a piece of the hand (its blob less than 1 / BORDER_GROW of the border look's): the
+    border look's whole hand replaces it."""
+    img, palm = _close_hand_beside_a_panel()
+    det = HandDetector()
+    det.wall_look = False
+    hands = det.detect(img)
+    _, small, s = det._prepare(img)
+    piece = hands[0].scaled(1.0)
+    piece.extended_fingers, piece.confidence, piece.posture = 0, 0.05, "grab"
+    piece.area = hands[0].area / (detector.BORDER_GROW + 0.5)
+    again = det._border_look(small, s, [], (640, 480), [piece])
+    assert again[0] is not piece and again[0].extended_fingers == 5
+

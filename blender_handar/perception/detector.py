@@ -89,6 +89,8 @@ BORDER_BELOW = 0.72  # ... when the first hand's posture confidence is below thi
 # well-exposed picture (an under-exposed one's normalised room is noisy: measured on the spotlit darkened photos,
 # the border look there lost 3 of 44 counts)
 BORDER_SAME_KEEPS = True
+BORDER_GROW = 2.5  # ... unless the border look's blob holding its palm is at least this x its area: the first look saw
+# only a piece of that hand (synthetic seed 3/7: +1 count each, 1 false hand less each; real photos unchanged)
 BORDER_MARGIN = 0.0  # the border look's first hand replaces the first look's when its score x confidence is higher
 # by more than this
 WALL_EDGE = 12  # chroma levels: the 3x3 chroma range above which a pixel is a mixed edge pixel (see _wall_look)
@@ -731,7 +733,7 @@ class HandDetector:
         if more and hands and BORDER_SAME_KEEPS:
             cx, cy = hands[0].palm_center
             if cv2.pointPolygonTest(more[0].contour.reshape(-1, 1, 2).astype(np.float32), (float(cx), float(cy)),
-                                    False) >= 0:
+                                    False) >= 0 and more[0].area < BORDER_GROW * hands[0].area:
                 more = []   # the same hand read again: the first look's reading stays
         if more and q(more) > q(hands) + BORDER_MARGIN:
             return more
