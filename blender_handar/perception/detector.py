@@ -33,7 +33,13 @@ fist at posture confidence 0.45 was re-read as one finger at 0.9). Measured (``t
 synth``, count / postures / false hands): seed 5 35.0 -> 36.7 %, 40.0 -> 43.6 %, 17 -> 20; seed 3 24.2 -> 26.7 %,
 22.0 -> 32.0 %, 61 -> 54; seed 7 30.0 -> 30.8 %, 34.5 % =, 31 -> 34; held-out seed 11 20.0 % =, 36.4 -> 40.0 %,
 70 -> 66; the 24 real photos, their leave-one-out run and the darkened photos unchanged (not on under-exposed
-pictures: there it lost 3 of 44 spotlit counts).
+pictures: there it lost 3 of 44 spotlit counts). With BORDER_GROW (a piece of the same hand grown): seeds 3 / 7
+count 27.5 / 31.7 %, false 54 / 33; seed 5 false 19. Over seeds 3/5/7/11 (480 hands, /tmp/s10/bytone.py): found
+65.0 -> 67.9 %, count 27.3 -> 29.0 %, false hands 179 -> 172 (textured 21 -> 16, cluttered 69 -> 65, room 33 -> 35).
+Where it replaced the first look (seeds 3/5/7, 119 runs): 12 first looks empty, 12 another hand, 8 a grown piece.
+Cost: it runs on 6 of the 24 real photos (their first hand unsure) and replaces none there, +2-6 ms on those
+(tools/bench_perception.py --only speed, interleaved with its base: median detect 4.2-4.6 vs 4.3-5.9 ms, within the
+host's noise; 90th percentile 12.6-13.7 vs 9.2-10.9 ms). BORDER_LOOK = False turns it off.
 """
 
 from __future__ import annotations
