@@ -50,6 +50,9 @@ class TrackerSettings:
     consistent_deg: float = 15.0     # distance and angle (normal and +Y) of its last measured pose
     axis_jump_deg: float = 40.0      # +Y turning more than this in one frame: the last +Y is kept (0: off) ...
     axis_jump_frames: int = 15       # ... unless the new direction holds this many frames
+    axis_flip_deg: float = 100.0     # the same for a clean open hand (open, 5 fingers; axis_jump_deg spares it):
+    #                                  +Y turning more than this in one frame is a misread silhouette (the other
+    #                                  hand's fingers at the palm read as its own), not the hand (0: off)
     merged_motion: bool = True       # merged silhouette: the position follows the palm patch's image motion
     merged_area: float = 1.3         # a silhouette this much larger than the track's usual one has another hand
     #                                  merged in: only its palm plane is used (position and +Y from the last pose)
@@ -833,7 +836,9 @@ class Tracker:
         """+Y (towards the middle finger) turning by more than ``axis_jump_deg`` from one frame to the next is the
         detector's wrist->fingers direction failing (the other hand merged into the silhouette), not the hand:
         keep the last +Y (put onto this frame's palm plane) until the new direction has held for
-        ``axis_jump_frames`` frames."""
+        ``axis_jump_frames`` frames. A clean open view (5 fingers) is trusted up to ``axis_flip_deg``: beyond that
+        (+Y flipped) it is the other hand's fingers at the palm read as this one's far end (demo seed 63 frames
+        52-57, the pointer open at the anchor's palm: +Y turned 150-180 deg in one frame)."""
         st = self.settings
         P = m.pose
         if P is None:
@@ -859,14 +864,15 @@ class Tracker:
                 return m
             return dataclasses.replace(m, pose=pose, center=c)
         clean = (m.hand.posture == "open" and int(m.hand.extended_fingers) >= 5)
-        if clean or not st.axis_jump_deg:
+        limit = st.axis_flip_deg if clean else st.axis_jump_deg
+        if not limit:
             tr.axis_meas, tr.axis_jumps = y_meas, 0
             return m
-        if float(y_meas @ ref[:3, 1]) >= math.cos(math.radians(st.axis_jump_deg)):
+        if float(y_meas @ ref[:3, 1]) >= math.cos(math.radians(limit)):
             tr.axis_meas, tr.axis_jumps = y_meas, 0
             return m
         # a jump: count how long the new direction has held (against the previous measured one)
-        same = tr.axis_meas is not None and float(y_meas @ tr.axis_meas) >= math.cos(math.radians(st.axis_jump_deg))
+        same = tr.axis_meas is not None and float(y_meas @ tr.axis_meas) >= math.cos(math.radians(limit))
         tr.axis_jumps = tr.axis_jumps + 1 if same else 1
         tr.axis_meas = y_meas
         if tr.axis_jumps >= st.axis_jump_frames:
