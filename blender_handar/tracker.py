@@ -53,6 +53,9 @@ class TrackerSettings:
     axis_flip_deg: float = 100.0     # the same for a clean open hand (open, 5 fingers; axis_jump_deg spares it):
     #                                  +Y turning more than this in one frame is a misread silhouette (the other
     #                                  hand's fingers at the palm read as its own), not the hand (0: off)
+    axis_jump_position: str = "flip"  # a kept +Y jump also keeps the position as a merged silhouette does (the
+    #                                  last one on this frame's plane, moved by the palm patch's image motion):
+    #                                  "flip" (clean open views beyond axis_flip_deg), "all" or "none"
     merged_motion: bool = True       # merged silhouette: the position follows the palm patch's image motion
     merged_area: float = 1.3         # a silhouette this much larger than the track's usual one has another hand
     #                                  merged in: only its palm plane is used (position and +Y from the last pose)
@@ -853,16 +856,7 @@ class Tracker:
             # the palm plane of this frame, +Y of the last pose, and the last position moved by the image motion of
             # the palm (phase correlation of the palm patch): the merged silhouette's centre and direction belong
             # to neither hand
-            n = P[:3, 2]
-            c = ref[:3, 3] - float((ref[:3, 3] - P[:3, 3]) @ n) * n
-            moved = self._patch_motion(tr, P[:3, 3], n)
-            if moved is not None:
-                c = moved
-            try:
-                pose = palm_frame(c, n, ref[:3, 1])
-            except ValueError:
-                return m
-            return dataclasses.replace(m, pose=pose, center=c)
+            return self._keep_last(tr, m, P, ref)
         clean = (m.hand.posture == "open" and int(m.hand.extended_fingers) >= 5)
         limit = st.axis_flip_deg if clean else st.axis_jump_deg
         if not limit:
@@ -877,11 +871,28 @@ class Tracker:
         tr.axis_meas = y_meas
         if tr.axis_jumps >= st.axis_jump_frames:
             return m
+        if st.axis_jump_position == "all" or (st.axis_jump_position == "flip" and clean):
+            # the centre rule measured along the wrong direction (from the wrong far end): the position too
+            return self._keep_last(tr, m, P, ref)
         try:
             pose = palm_frame(P[:3, 3], P[:3, 2], ref[:3, 1])
         except ValueError:
             return m
         return dataclasses.replace(m, pose=pose)
+
+    def _keep_last(self, tr, m, P, ref):
+        """The measurement with this frame's palm plane, the last pose's +Y and its position on this plane, moved by
+        the palm patch's image motion when known."""
+        n = P[:3, 2]
+        c = ref[:3, 3] - float((ref[:3, 3] - P[:3, 3]) @ n) * n
+        moved = self._patch_motion(tr, P[:3, 3], n)
+        if moved is not None:
+            c = moved
+        try:
+            pose = palm_frame(c, n, ref[:3, 1])
+        except ValueError:
+            return m
+        return dataclasses.replace(m, pose=pose, center=c)
 
     def _patch_motion(self, tr, point, normal):
         """The anchor's palm centre moved by the image motion of its palm patch since the last frame (phase

@@ -27,7 +27,7 @@ class Scripted:
         pass
 
 
-def _flipped_run(n, flip_from, **kw):
+def _flipped_run(n, flip_from, tip_r=0.0, **kw):
     """A still clean open hand (open, 5 fingers) whose detected wrist->fingers direction turns by 180 deg from
     frame ``flip_from`` on (as when the other hand's fingers at the palm make the silhouette's far end)."""
     cal = ideal_rig()
@@ -42,7 +42,7 @@ def _flipped_run(n, flip_from, **kw):
         sl.append([hl])
         sr.append([hr])
     st = TrackerSettings(smoothing=False, axis_jump_frames=4,
-                         stereo=StereoSettings(outline_depth_m=0.0, center_from_tip_r=0.0), **kw)
+                         stereo=StereoSettings(outline_depth_m=0.0, center_from_tip_r=tip_r), **kw)
     tr = Tracker(cal, st, detector=(Scripted(sl), Scripted(sr)))
     res = [tr.process(left, right, k / FPS) for k in range(n)]
     return [np.array(r.anchor.raw_camera_from_palm) for r in res]
@@ -63,3 +63,12 @@ def test_clean_open_hand_axis_flip_keeps_the_last_axis_until_it_holds():
 def test_axis_flip_guard_off_takes_the_flip_at_once():
     T = _flipped_run(6, 4, axis_flip_deg=0.0)
     assert _y_deg(T[4], T[3]) > 150.0
+
+
+def test_axis_flip_keeps_the_position_the_centre_rule_measured_from_the_wrong_end():
+    # the far-end centre rule runs along +Y: with +Y flipped it counts from the wrist end (the centre moves)
+    kept = _flipped_run(7, 4, tip_r=2.6)
+    free = _flipped_run(7, 4, tip_r=2.6, axis_jump_position="none")
+    assert np.linalg.norm(free[5][:3, 3] - free[3][:3, 3]) > 0.005
+    assert np.linalg.norm(kept[5][:3, 3] - kept[3][:3, 3]) < 0.002
+    assert _y_deg(kept[5], kept[3]) < 5.0 and _y_deg(free[5], free[3]) < 5.0
