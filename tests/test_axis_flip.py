@@ -8,23 +8,10 @@ from blender_handar.commands.bench import hand_template, ideal_rig, planar_hand_
 from blender_handar.pose import rotation_angle_deg
 from blender_handar.stereo import StereoSettings
 from blender_handar.tracker import Tracker, TrackerSettings
+from tests.helpers import Scripted
 
 FPS = 30.0
 TEMPLATE = hand_template()
-
-
-class Scripted:
-    def __init__(self, script):
-        self.script = list(script)
-        self.calls = 0
-
-    def detect(self, image):
-        hands = self.script[self.calls] if self.calls < len(self.script) else []
-        self.calls += 1
-        return list(hands)
-
-    def reset(self):
-        pass
 
 
 def _flipped_run(n, flip_from, tip_r=0.0, **kw):

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from blender_handar.perception import HandDetector, detector, skin
+from tests.helpers import on_palm, paint_hand
 
 
 def _close_hand_beside_a_panel(seed=0):
@@ -35,20 +36,7 @@ def _close_hand_beside_a_panel(seed=0):
         p0 = (int(cx + 0.8 * r * np.cos(a)), int(cy + 0.8 * r * np.sin(a)))
         p1 = (int(cx + (r + length) * np.cos(a)), int(cy + (r + length) * np.sin(a)))
         cv2.line(m, p0, p1, 255, 28)
-    hand = m > 0
-    yy, xx = np.mgrid[0:h, 0:w]
-    shade = 140 + 25 * np.cos((xx - cx) / 110.0) - 10 * (yy - cy) / 200.0
-    ycc[..., 0][hand] = shade[hand] + rng.normal(0, 3, int(hand.sum()))
-    ycc[..., 1][hand] = 150 + rng.normal(0, 1.5, int(hand.sum()))
-    ycc[..., 2][hand] = 112 + rng.normal(0, 1.5, int(hand.sum()))
-    bgr = cv2.cvtColor(np.clip(ycc + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_YCrCb2BGR)
-    bgr = cv2.imdecode(cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, 85])[1], cv2.IMREAD_COLOR)
-    return bgr, (cx, cy, r)
-
-
-def _on_palm(hands, palm):
-    cx, cy, r = palm
-    return [hd for hd in hands if np.hypot(hd.palm_center[0] - cx, hd.palm_center[1] - cy) < r]
+    return paint_hand(ycc, m, (cx, cy), rng, (140, 150, 112), 110.0), (cx, cy, r)
 
 
 def test_border_band_holds_the_border_only():
@@ -66,12 +54,12 @@ def test_close_hand_beside_furniture_of_its_colour(monkeypatch):
     det = HandDetector()
     det.wall_look = False   # (the wall look is another rescue: measured here without it)
     monkeypatch.setattr(detector, "BORDER_LOOK", False)
-    assert not _on_palm(det.detect(img), palm)   # the whole-picture model takes the hand with the panel
+    assert not on_palm(det.detect(img), palm)   # the whole-picture model takes the hand with the panel
     monkeypatch.setattr(detector, "BORDER_LOOK", True)
     det = HandDetector()
     det.wall_look = False
     hands = det.detect(img)
-    assert len(hands) == 1 and _on_palm(hands, palm)   # the panel (flat paint) is not a hand
+    assert len(hands) == 1 and on_palm(hands, palm)   # the panel (flat paint) is not a hand
     assert hands[0].extended_fingers == 5 and hands[0].posture == "open"
 
 
@@ -82,7 +70,7 @@ def test_the_border_look_keeps_the_first_looks_reading_of_the_same_hand(monkeypa
     det = HandDetector()
     det.wall_look = False
     hands = det.detect(img)   # (found by the border look; det keeps this picture's colours)
-    assert _on_palm(hands, palm)
+    assert on_palm(hands, palm)
     _, small, s = det._prepare(img)
     weak = hands[0].scaled(1.0)
     weak.extended_fingers, weak.confidence, weak.posture = 0, 0.05, "grab"

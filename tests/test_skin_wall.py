@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from blender_handar.perception import HandDetector, detector, skin
+from tests.helpers import on_palm, paint_hand
 
 
 def _hand_on_wall(wall_ycc=(192, 146, 117), hand_ycc=(138, 149, 114), seed=0, fingers=5):
@@ -29,20 +30,7 @@ def _hand_on_wall(wall_ycc=(192, 146, 117), hand_ycc=(138, 149, 114), seed=0, fi
         p0 = (int(cx + 0.8 * r * np.cos(a)), int(cy + 0.8 * r * np.sin(a)))
         p1 = (int(cx + (r + length) * np.cos(a)), int(cy + (r + length) * np.sin(a)))
         cv2.line(m, p0, p1, 255, 22)
-    hand = m > 0
-    yy, xx = np.mgrid[0:h, 0:w]
-    shade = hand_ycc[0] + 25 * np.cos((xx - cx) / 90.0) - 10 * (yy - cy) / 200.0   # rounded, lit from the front
-    ycc[..., 0][hand] = shade[hand] + rng.normal(0, 3, int(hand.sum()))
-    ycc[..., 1][hand] = hand_ycc[1] + rng.normal(0, 1.5, int(hand.sum()))
-    ycc[..., 2][hand] = hand_ycc[2] + rng.normal(0, 1.5, int(hand.sum()))
-    bgr = cv2.cvtColor(np.clip(ycc + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_YCrCb2BGR)
-    bgr = cv2.imdecode(cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, 85])[1], cv2.IMREAD_COLOR)
-    return bgr, (cx, cy, r)
-
-
-def _on_palm(hands, palm):
-    cx, cy, r = palm
-    return [hd for hd in hands if np.hypot(hd.palm_center[0] - cx, hd.palm_center[1] - cy) < r]
+    return paint_hand(ycc, m, (cx, cy), rng, hand_ycc, 90.0), (cx, cy, r)
 
 
 def test_uniform_wall_models_the_wall_not_the_hand():
@@ -61,10 +49,10 @@ def test_hand_before_a_wall_of_nearly_its_colour(seed):
     img, palm = _hand_on_wall(seed=seed)
     first = HandDetector()
     first.wall_look = False
-    assert not _on_palm(first.detect(img), palm)   # the first look alone misses it
+    assert not on_palm(first.detect(img), palm)   # the first look alone misses it
     assert detector.WALL_LOOK and HandDetector().wall_look
     hands = HandDetector().detect(img)
-    assert len(hands) == 1 and _on_palm(hands, palm)
+    assert len(hands) == 1 and on_palm(hands, palm)
     assert hands[0].extended_fingers == 5 and hands[0].posture == "open"
 
 

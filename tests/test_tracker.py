@@ -2,35 +2,18 @@
 posture hysteresis, hold-then-lost timing, independent mode, the worker thread and the JSON contract."""
 
 import json
-import time
 
 import numpy as np
-import pytest
 
 from blender_handar.commands.bench import hand_template, ideal_rig, planar_hand_pair, pose_matrix, truth_hands
 from blender_handar.pose import angle_deg, rotation_angle_deg
 from blender_handar.filters import OneEuroParams, PoseFilterParams
 from blender_handar.stereo import StereoSettings
 from blender_handar.tracker import FrameResult, Tracker, TrackerSettings, TrackerThread
+from tests.helpers import Scripted
 
 FPS = 30.0
 FLAT = np.full((480, 640, 3), 100, np.uint8)   # no texture: the plane comes from the sparse features
-
-
-class Scripted:
-    """A detector that returns the hands scripted for each call (left and right detectors are separate)."""
-
-    def __init__(self, script):
-        self.script = list(script)
-        self.calls = 0
-
-    def detect(self, image):
-        hands = self.script[self.calls] if self.calls < len(self.script) else []
-        self.calls += 1
-        return list(hands)
-
-    def reset(self):
-        pass
 
 
 def hands_at(cal, position, posture="open", angles=(0, 0, 0)):
