@@ -1148,6 +1148,19 @@ def _on_plane(rig: StereoRig, uv, point, normal):
     return rays * (float(normal @ point) / den)[:, None]
 
 
+def _slice_sides(s, t, lines, t0: float = 0.0):
+    """For each line s = ``lines[i]`` across the closed outline (s, t) (coordinates along and across the hand): the
+    nearest crossing above ``t0`` and the nearest below it (inf / -inf where there is none)."""
+    s2, t2 = np.concatenate([s[1:], s[:1]]), np.concatenate([t[1:], t[:1]])  # np.roll(-1)
+    sc = np.asarray(lines, np.float64)[:, None]                      # (k, 1) lines
+    cross = (s - sc) * (s2 - sc) < 0                                 # (k, n) outline edges crossing them
+    ds = np.where(cross, s2 - s, 1.0)
+    tc = np.where(cross, t + (sc - s) / ds * (t2 - t), np.nan)
+    a = np.where(tc > t0, tc, np.inf).min(axis=1)                   # the nearest crossing on either side
+    b = np.where(tc < t0, tc, -np.inf).max(axis=1)                  # (no NaN left: min/max = nanmin/nanmax)
+    return a, b
+
+
 def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: float = CENTER_ACROSS_MAX_W):
     """The palm centre moved across the hand (on the plane, perpendicular to +Y) to the middle of the palm's width:
     the midpoint between the nearest outline crossings on either side, on a few lines across the palm around the
@@ -1162,13 +1175,7 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: flo
     across /= max(vnorm(across), 1e-12)
     s = (P - center) @ axis
     t = (P - center) @ across
-    s2, t2 = np.concatenate([s[1:], s[:1]]), np.concatenate([t[1:], t[:1]])  # np.roll(-1)
-    sc = np.array([-0.4, -0.2, 0.0, 0.2, 0.4])[:, None] * r3       # (5, 1) lines across the palm
-    cross = (s - sc) * (s2 - sc) < 0                                 # (5, n) outline edges crossing them
-    ds = np.where(cross, s2 - s, 1.0)
-    tc = np.where(cross, t + (sc - s) / ds * (t2 - t), np.nan)
-    a = np.where(tc > 0, tc, np.inf).min(axis=1)                    # the nearest crossing on either side
-    b = np.where(tc < 0, tc, -np.inf).max(axis=1)                   # (no NaN left: min/max = nanmin/nanmax)
+    a, b = _slice_sides(s, t, np.array([-0.4, -0.2, 0.0, 0.2, 0.4]) * r3)   # 5 lines across the palm
     width = a - b
     ok = np.isfinite(width) & (width >= 1.6 * r3) & (width <= max_width * r3)
     mids = 0.5 * (a[ok] + b[ok])
@@ -1193,13 +1200,6 @@ WEB_MIN_FRAMES = 3  # a track's far end -> centre distance from its webs counts 
 #                     (stereo_hand's far_webs; one odd frame - two hands merged, a finger taken for the far end -
 #                     would otherwise set it for every frame after)
 WEB_SLICES = (0.2, 0.4, 0.6, 0.8)  # palm-width slices this many palm radii below the deepest finger web
-
-
-def _slice_crossings(s, t, s0):
-    """Across-coordinates where the closed outline (s, t) crosses the line s = s0."""
-    s2, t2 = np.concatenate([s[1:], s[:1]]), np.concatenate([t[1:], t[:1]])  # np.roll(-1)
-    cr = (s - s0) * (s2 - s0) < 0
-    return t[cr] + (s0 - s[cr]) / (s2[cr] - s[cr]) * (t2[cr] - t[cr])
 
 
 def _front_from_mid(point, normal, front_shift) -> np.ndarray:
@@ -1257,15 +1257,9 @@ def _center_from_webs(rig: StereoRig, cnt, valleys, tips, thumb, center, normal,
         return None
     deepest = float(sv[near].min())
     t0 = float(tv[near].mean())
-    sc, tc = s[:n], t[:n]
-    widths = []
-    for q in WEB_SLICES:
-        x = _slice_crossings(sc, tc, deepest - q * r3)
-        a, b = x[x > t0], x[x < t0]
-        if len(a) and len(b):
-            w = float(a.min() - b.max())
-            if 1.5 * r3 <= w <= 2.4 * r3:
-                widths.append(w)
+    a, b = _slice_sides(s[:n], t[:n], deepest - np.array(WEB_SLICES) * r3, t0)
+    w = a - b
+    widths = [float(v) for v in w[np.isfinite(w) & (w >= 1.5 * r3) & (w <= 2.4 * r3)]]
     if len(widths) < 2:
         return None
     width = median(widths)
