@@ -65,8 +65,8 @@ class TrackerSettings:
     #                                  static3 filtered jitter 0.97/0.86 -> 0.17/0.35 mm/deg, moving sessions =)
     still_tips_r: float = 0.1        # still hand: its fingertips (median) within this many palm radii of where
     #                                  they were at the start of the still run
-    web_frames: int = 30             # a track's far end -> palm centre distance: the median of the finger webs'
-    #                                  measurements (StereoHand.web_far_m) over its last this many frames that
+    web_frames: int = 30             # a track's far end -> palm centre distance: the middle-half mean of the finger
+    #                                  webs' measurements (StereoHand.web_far_m) over its last this many frames that
     #                                  showed them (stereo_hand's far_webs; 0: each frame's own)
     size_frames: int = 60            # a track's metric palm radius: the median over its last this many open,
     #                                  unobstructed views (scales the palm-centre rule; 0: this frame's radius)

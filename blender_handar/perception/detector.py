@@ -94,7 +94,8 @@ BORDER_LOOK = True   # an unsure or empty first look: one more look with the roo
 BORDER_BELOW = 0.72  # ... when the first hand's posture confidence is below this (or no hand was found), in a
 # well-exposed picture (an under-exposed one's normalised room is noisy: measured on the spotlit darkened photos,
 # the border look there lost 3 of 44 counts)
-BORDER_SAME_KEEPS = True
+BORDER_SAME_KEEPS = True  # ... and the same hand read again (its new contour holds the first look's palm centre)
+# keeps the first look's reading (a real fist at posture confidence 0.45 was re-read as one finger at 0.9)
 BORDER_GROW = 2.5  # ... unless the border look's blob holding its palm is at least this x its area: the first look saw
 # only a piece of that hand (synthetic seed 3/7: +1 count each, 1 false hand less each; real photos unchanged)
 BORDER_MARGIN = 0.0  # the border look's first hand replaces the first look's when its score x confidence is higher
@@ -727,12 +728,7 @@ class HandDetector:
         ycc = getattr(self, "_ycc", None)
         if ycc is None or ycc.shape[:2] != small.shape[:2]:
             return hands
-        keep = self.skin.image_border
-        self.skin.image_border = IMAGE_BORDER
-        try:
-            p = self.skin.probability(small, ycc)
-        finally:
-            self.skin.image_border = keep
+        p = self.skin.probability(small, ycc, image_border=IMAGE_BORDER)
         cand, lab = self.last_candidates, getattr(self, "_last_lab", None)
         more = self._hands_from_small_mask(self._candidate_mask(p, faces), s, faces, full_wh)
         q = (lambda hs: hs[0].score * hs[0].confidence if hs else 0.0)

@@ -203,10 +203,15 @@ def exposed_ycc(bgr: np.ndarray, below: float = EXPOSURE_BELOW) -> tuple:
     return _without_grey_shift(normalise_exposure(ycc, gamma)), gamma
 
 
+def _exposed(ycc: np.ndarray) -> np.ndarray:
+    """0/255 mask of the pixels neither too dark nor clipped (25 < Y < 250): the ones whose chroma counts."""
+    return cv2.inRange(np.ascontiguousarray(ycc), (26, 0, 0), (249, 255, 255))
+
+
 def chroma_hist(ycc: np.ndarray, mask: np.ndarray | None = None, bins: int = BINS) -> np.ndarray:
     if mask is None:
         ycc = np.ascontiguousarray(ycc)
-        mask = cv2.inRange(ycc, (26, 0, 0), (249, 255, 255))   # 25 < Y < 250
+        mask = _exposed(ycc)
     return cv2.calcHist([ycc], [1, 2], mask, [bins, bins], [0, 256, 0, 256])
 
 
@@ -215,7 +220,7 @@ def border_band(ycc: np.ndarray, share: float) -> np.ndarray:
     pixels :func:`chroma_hist` counts by default)."""
     h, w = ycc.shape[:2]
     b = max(1, int(share * min(h, w)))
-    m = cv2.inRange(np.ascontiguousarray(ycc), (26, 0, 0), (249, 255, 255))
+    m = _exposed(ycc)
     if 2 * b < h and 2 * b < w:
         m[b:h - b, b:w - b] = 0
     return m
@@ -266,14 +271,17 @@ class SkinModel:
         return True
 
     # -- inference ------------------------------------------------------------------------------------------------
-    def posterior_table(self, ycc: np.ndarray) -> np.ndarray:
+    def posterior_table(self, ycc: np.ndarray, image_border: float | None = None) -> np.ndarray:
+        """P(skin | Cr, Cb) x 255 (float32 table) for the picture ``ycc``; ``image_border``: as the attribute
+        (None: the model's own)."""
+        border = self.image_border if image_border is None else float(image_border)
         s = self.generic_skin
         if self.person is not None:
             s = (1 - self.person_weight) * s + self.person_weight * self.person
         n = self.generic_non
         if self.image_weight > 0:
             sub = ycc[::2, ::2]
-            hi = chroma_hist(sub, border_band(sub, self.image_border)) if self.image_border > 0 else chroma_hist(sub)
+            hi = chroma_hist(sub, border_band(sub, border)) if border > 0 else chroma_hist(sub)
             hi = cv2.GaussianBlur(hi, self._blur, 1.2)
             hi /= max(float(hi.sum()), 1e-9)
             # a colour common in this picture is less likely skin, but by at most MAX_ODDS_DROP: a hand that
@@ -301,10 +309,11 @@ class SkinModel:
         ps = self.prior * s
         return _back_project(ycc, (ps / (ps + (1 - self.prior) * self.generic_non + 1e-12) * 255.0).astype(np.float32))
 
-    def probability(self, bgr: np.ndarray, ycc: np.ndarray | None = None) -> np.ndarray:
+    def probability(self, bgr: np.ndarray, ycc: np.ndarray | None = None,
+                    image_border: float | None = None) -> np.ndarray:
         if ycc is None:
             ycc = shifted_ycc(bgr)
-        table = self.posterior_table(ycc)
+        table = self.posterior_table(ycc, image_border)
         return _back_project(ycc, table)
 
 
