@@ -341,14 +341,19 @@ class HandDetector:
         else:
             ycc, self._exposure_gamma = shifted_ycc(small), 1.0
         faces = self._faces(small, single=False) if faces_small is None else faces_small
+        p = None
         if faces:
             p0 = self.skin.probability(small, ycc)
             faces = [f for f in faces if _face_skin_share(p0, f) >= FACE_SKIN_MIN]
+            learnt = False
             if faces and self.adapt:
                 fm = _face_core(small.shape[:2], faces[0])
                 fm[p0 < 40] = 0  # eyes, glasses, beard
-                self.skin.learn_person(ycc, fm, weight=1.0 if self.skin.person is None else 0.3)
-        p = self.skin.probability(small, ycc)
+                learnt = self.skin.learn_person(ycc, fm, weight=1.0 if self.skin.person is None else 0.3)
+            if not learnt:
+                p = p0   # (the model is as it was: the same map)
+        if p is None:
+            p = self.skin.probability(small, ycc)
         self._ycc = ycc
         return p, small, s, faces
 
