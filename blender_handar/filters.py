@@ -30,6 +30,15 @@ class OneEuroParams:
     d_cutoff: float = 1.0     # Hz, for the speed estimate
     speed_floor: float = 0.0  # speed (units/s) below which the cutoff stays at min_cutoff: the measurement noise
     #                           of a still hand reads as a small speed that would otherwise open the filter
+    warmup: int = 0           # for the first ``warmup`` samples the smoothing factor is at least 1/n (n = samples
+    #                           so far): the output is then no further from the running mean than the One Euro
+    #                           step, so it does not stay stuck near the first (noisy) measurement for seconds
+
+
+def _warm(a: float, f) -> float:
+    """The smoothing factor ``a`` of filter ``f`` raised to 1/n during its warm-up (``f.n`` counts the samples)."""
+    f.n += 1
+    return max(a, 1.0 / f.n) if f.n <= f.p.warmup else a
 
 
 class OneEuroFilter:
@@ -43,11 +52,12 @@ class OneEuroFilter:
         self.x = None
         self.dx = None
         self.t = None
+        self.n = 0
 
     def __call__(self, x, t: float):
         x = np.asarray(x, np.float64)
         if self.x is None:
-            self.x, self.dx, self.t = x.copy(), np.zeros_like(x), float(t)
+            self.x, self.dx, self.t, self.n = x.copy(), np.zeros_like(x), float(t), 1
             return self.x.copy()
         dt = float(t) - self.t
         if dt <= 0:
@@ -57,7 +67,7 @@ class OneEuroFilter:
         a_d = _alpha(self.p.d_cutoff, dt)
         self.dx = a_d * dx + (1 - a_d) * self.dx
         speed = max(0.0, float(vnorm(self.dx)) - self.p.speed_floor)
-        a = _alpha(self.p.min_cutoff + self.p.beta * speed, dt)
+        a = _warm(_alpha(self.p.min_cutoff + self.p.beta * speed, dt), self)
         self.x = a * x + (1 - a) * self.x
         return self.x.copy()
 
@@ -76,12 +86,13 @@ class OneEuroQuaternion:
         self.raw = None
         self.w = np.zeros(3)
         self.t = None
+        self.n = 0
 
     def __call__(self, q, t: float):
         q = np.asarray(q, np.float64)
         q = q / vnorm(q)
         if self.q is None:
-            self.q, self.raw, self.t = q.copy(), q.copy(), float(t)
+            self.q, self.raw, self.t, self.n = q.copy(), q.copy(), float(t), 1
             return self.q.copy()
         if np.dot(q, self.q) < 0:
             q = -q
@@ -98,7 +109,8 @@ class OneEuroQuaternion:
         self.raw = q
         a_d = _alpha(self.p.d_cutoff, dt)
         self.w = a_d * w + (1 - a_d) * self.w
-        a = _alpha(self.p.min_cutoff + self.p.beta * max(0.0, float(vnorm(self.w)) - self.p.speed_floor), dt)
+        a = _warm(_alpha(self.p.min_cutoff + self.p.beta * max(0.0, float(vnorm(self.w)) - self.p.speed_floor), dt),
+                  self)
         self.q = slerp(self.q, q, a)
         return self.q.copy()
 
@@ -109,8 +121,11 @@ class PoseFilterParams:
     # ~0.2 mm / 0.2 deg RMS jitter (unfiltered ~0.9 mm / 1 deg), on `demo` they add ~50 ms of lag and keep the
     # rotation error within 1 deg of the unfiltered one; position opens up fast with speed (high beta), rotation
     # is held more firmly at rest (lower min_cutoff) because its per-frame noise is what shows on the palm
-    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.3, 40.0, 0.5))
-    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.2, 4.0, 0.5))
+    # warm-up 10 samples (a third of a second at 30 fps): over the 19 evaluation sessions the filtered rotation
+    # jitter on the statics 0.73 -> 0.69 deg RMS and the palm centre error 11.10 -> 11.05 mm mean, lag unchanged;
+    # 5 and 60 give the same (the One Euro factor exceeds 1/n after a few samples)
+    position: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.3, 40.0, 0.5, warmup=10))
+    rotation: OneEuroParams = dataclasses.field(default_factory=lambda: OneEuroParams(0.2, 4.0, 0.5, warmup=10))
     # prediction (0: off): the filtered pose moved ahead by this many seconds along the filters' own low-passed
     # velocities (position: dx; rotation: the angular velocity vector), to take back part of the lag the low-pass
     # adds on a moving hand; the velocities' part below each filter's speed_floor is not extrapolated (a still

@@ -113,3 +113,27 @@ def test_prediction_takes_back_the_lag_of_a_moving_pose_and_leaves_a_still_one_a
     p1, r1 = run(0.02, 0.05, 20.0)
     assert p1 < 0.5 * p0 and r1 < 0.9 * r0
     assert max(run(0.02, 0.0, 0.0)) < 1e-9                 # a still pose: nothing to extrapolate
+
+
+def test_warm_up_does_not_stay_stuck_on_a_first_outlier():
+    """A still hand whose first measurement is 10 mm off: without warm-up the slow filter is still ~6 mm off after
+    half a second; with it the output is the running mean, about 1/n of the outlier off, then One Euro as usual."""
+    rng = np.random.default_rng(3)
+    x0 = np.array([0.0, 0.0, 0.5])
+    raw = x0 + rng.normal(0, 0.0005, (60, 3))
+    raw[0] += [0.01, 0.0, 0.0]
+    t = np.arange(60) / 30.0
+    cold = OneEuroFilter(min_cutoff=0.3, beta=0.0)
+    warm = OneEuroFilter(min_cutoff=0.3, beta=0.0, warmup=10)
+    out_cold = np.array([cold(x, s) for x, s in zip(raw, t)])
+    out_warm = np.array([warm(x, s) for x, s in zip(raw, t)])
+    assert np.allclose(out_warm[9], raw[:10].mean(0), atol=1e-12)        # the running mean during warm-up
+    assert abs(out_cold[15, 0]) > 0.004 and abs(out_warm[15, 0]) < 0.0015
+    q_cold, q_warm = OneEuroQuaternion(min_cutoff=0.2, beta=0.0), OneEuroQuaternion(min_cutoff=0.2, beta=0.0,
+                                                                                  warmup=10)
+    q0 = np.array([1.0, 0.0, 0.0, 0.0])
+    first = np.array([np.cos(np.radians(5)), np.sin(np.radians(5)), 0.0, 0.0])   # 10 deg off
+    for i in range(16):
+        q = first if i == 0 else q0
+        a, b = q_cold(q, i / 30.0), q_warm(q, i / 30.0)
+    assert np.degrees(quat_angle(a, q0)) > 4.0 and np.degrees(quat_angle(b, q0)) < 1.0
