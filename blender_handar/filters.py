@@ -131,6 +131,21 @@ class PoseFilterParams:
     # adds on a moving hand; the velocities' part below each filter's speed_floor is not extrapolated (a still
     # hand's noise)
     predict_s: float = 0.0
+    # rest (None: off): the parameters used while the caller says the hand is still by image evidence (the
+    # tracker: its fingertips have stayed within a tenth of a palm radius in the picture). The pose measured from a
+    # still hand is not still: the far end jumps between two fingertips of equal height, the palm plane between
+    # outlines a pixel apart, by a few mm and degrees from frame to frame, and One Euro reads those jumps as
+    # speed and opens up. Image stillness does not: a hand that starts to move leaves rest within a few pixels.
+    # Chosen on the 19 evaluation sessions (tools/bench_tracking.py) with the tracker's rest test (fingertips within
+    # 0.05 palm radii, radius within 3 %): static jitter 0.87 / 0.69 -> 0.60 / 0.56 mm / deg mean, sessions meeting
+    # both targets 1 -> 6 of 10; the held-out 4 s statics (render_eval_sessions.py --set long) 1.95 / 3.21 / 0.31 ->
+    # 1.01 / 2.28 / 0.05 mm; moving sessions: lag 33 -> 36 ms, rotation medians +0.0-0.14 deg. Without speed term
+    # for position (beta 0: the jumps are not motion); rotation keeps a little (beta 2), a tilt moves the
+    # fingertips by less than the rest test sees.
+    rest_position: OneEuroParams | None = dataclasses.field(
+        default_factory=lambda: OneEuroParams(0.05, 0.0, 0.5, warmup=10))
+    rest_rotation: OneEuroParams | None = dataclasses.field(
+        default_factory=lambda: OneEuroParams(0.05, 2.0, 0.5, warmup=10))
 
 
 class PoseFilter:
@@ -145,11 +160,14 @@ class PoseFilter:
         self.pos.reset()
         self.rot.reset()
 
-    def __call__(self, T, t: float) -> np.ndarray:
+    def __call__(self, T, t: float, still: bool = False) -> np.ndarray:
         from .pose import matrix_from_quat, quat_from_matrix
 
         T = np.asarray(T, np.float64)
         out = np.eye(4)
+        pr = self.params
+        self.pos.p = pr.rest_position if still and pr.rest_position is not None else pr.position
+        self.rot.p = pr.rest_rotation if still and pr.rest_rotation is not None else pr.rotation
         out[:3, 3] = self.pos(T[:3, 3], t)
         q = self.rot(quat_from_matrix(T[:3, :3]), t)
         lead = float(self.params.predict_s)

@@ -65,6 +65,8 @@ class TrackerSettings:
     #                                  static3 filtered jitter 0.97/0.86 -> 0.17/0.35 mm/deg, moving sessions =)
     still_tips_r: float = 0.1        # still hand: its fingertips (median) within this many palm radii of where
     #                                  they were at the start of the still run
+    rest_tips_r: float = 0.05        # at rest (filter.rest_*): fingertips within this many palm radii of where they
+    rest_radius: float = 0.03        # were at the start of the still run, and the palm radius within this share
     web_frames: int = 30             # a track's far end -> palm centre distance: the middle-half mean of the finger
     #                                  webs' measurements (StereoHand.web_far_m) over its last this many frames that
     #                                  showed them (stereo_hand's far_webs; 0: each frame's own)
@@ -205,6 +207,7 @@ class _Track:
         self.axis_jumps = 0
         self.tips_px = None              # last frame's left-view fingertips and palm radius (px)
         self.tips_ref = None             # ... and those of the first frame of the current still run
+        self.still = False               # this frame's fingertips within still_tips_r of tips_ref (_span_limit)
         self.spans = collections.deque(maxlen=max(1, int(settings.span_frames)))
         self.d0 = None                   # the disparity its dense stereo was centred on last (right_features="depth")
         self.far_webs = collections.deque(maxlen=max(1, int(settings.web_frames)))  # web_far_m of recent frames
@@ -609,6 +612,12 @@ class Tracker:
         if ref is not None and len(tips) >= 3 and len(tips) == len(ref[0]):
             d = np.linalg.norm(tips[:, None, :] - ref[0][None, :, :], axis=2).min(axis=1)
             still = median(d) <= self.settings.still_tips_r * ref[1]
+            # at rest (the pose filter's rest parameters): tighter, and the palm no bigger or smaller (a hand
+            # moving towards the camera spreads its fingertips by little)
+            tr.still = bool(median(d) <= self.settings.rest_tips_r * ref[1]
+                            and abs(float(hand.palm_radius) - ref[1]) <= self.settings.rest_radius * ref[1])
+        else:
+            tr.still = False
         if not still:
             tr.spans.clear()
             tr.tips_ref = (tips, float(hand.palm_radius)) if len(tips) >= 3 else None
@@ -973,7 +982,7 @@ class Tracker:
             tr.raw_pose, tr.raw_time = np.asarray(pose, np.float64), t
         center, normal = m.center, m.normal
         if pose is not None and st.smoothing and not self.independent:
-            pose = tr.filter(pose, t)
+            pose = tr.filter(pose, t, still=tr.still)
             center, normal = pose[:3, 3], pose[:3, 2]
         elif st.smoothing and not self.independent:
             tr.filter.pos(center, t)

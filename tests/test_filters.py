@@ -137,3 +137,20 @@ def test_warm_up_does_not_stay_stuck_on_a_first_outlier():
         q = first if i == 0 else q0
         a, b = q_cold(q, i / 30.0), q_warm(q, i / 30.0)
     assert np.degrees(quat_angle(a, q0)) > 4.0 and np.degrees(quat_angle(b, q0)) < 1.0
+
+
+def test_pose_filter_uses_the_rest_parameters_when_told_the_hand_is_still():
+    rng = np.random.default_rng(4)
+    T0 = np.eye(4)
+    T0[:3, 3] = [0.0, 0.0, 0.4]
+    outs = {}
+    for still in (False, True):
+        f = PoseFilter()
+        P = []
+        for i in range(90):
+            T = T0.copy()
+            T[:3, 3] += rng.normal(0, 0.002, 3)
+            P.append(f(T, i / 30.0, still=still)[:3, 3])
+        P = np.array(P[30:])
+        outs[still] = np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))
+    assert outs[True] < 0.5 * outs[False]

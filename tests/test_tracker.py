@@ -476,3 +476,43 @@ def test_a_lost_anchor_seen_again_closed_keeps_the_other_hand_from_taking_its_ro
         assert res[17].anchor is None or res[17].anchor.state == "lost"   # out of sight beyond the hold time
         took = [r.anchor is not None and r.anchor.id != first and r.anchor.state == "tracking" for r in res[18:]]
         assert any(took) == other_takes_over
+
+
+def test_rest_filter_holds_a_still_hand_and_lets_a_moving_one_go():
+    """Fingertips that stay put in the picture (within TrackerSettings.rest_tips_r palm radii) put the pose filter at
+    rest (PoseFilterParams.rest_*): a still hand's jittering pose is held far more firmly than by the moving-hand
+    parameters, and a hand that starts to move leaves rest at once and is followed."""
+    import copy
+
+    cal = ideal_rig()
+    rng = np.random.default_rng(1)
+    hl, hr, _ = hands_at(cal, [0.0, 0.0, 0.45], angles=(10, 10, 0))
+    script_l, script_r = [], []
+    for i in range(60):
+        a, b = copy.copy(hl), copy.copy(hr)
+        # the palm centre (not the fingertips) jumps by ~1.5 mm between two places, as a far end does
+        shift = np.array([0.0, 2.0 if i % 3 == 0 else 0.0])
+        a.palm_center = tuple(np.array(hl.palm_center) + shift + rng.normal(0, 0.3, 2))
+        b.palm_center = tuple(np.array(hr.palm_center) + shift + rng.normal(0, 0.3, 2))
+        script_l.append([a])
+        script_r.append([b])
+    for i in range(1, 31):  # then it moves sideways at 0.15 m/s
+        a, b, _ = hands_at(cal, [0.005 * i, 0.0, 0.45], angles=(10, 10, 0))
+        script_l.append([a])
+        script_r.append([b])
+    jit = lambda p: np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, axis=1)))  # noqa: E731
+
+    def run(**kw):
+        tr = make_tracker(list(script_l), list(script_r), **kw)
+        res, still = [], []
+        for i in range(90):
+            res.append(tr.process(FLAT, FLAT, i / FPS).anchor)
+            still.append(tr.tracks[0].still)
+        return np.array([np.array(r.camera_from_palm)[:3, 3] for r in res]), still
+
+    at_rest, still = run()
+    moving_params, _ = run(filter=PoseFilterParams(rest_position=None, rest_rotation=None))
+    assert all(still[5:60]) and not any(still[61:])
+    assert jit(at_rest[15:60]) < 0.5 * jit(moving_params[15:60])
+    truth_x = 0.005 * 30
+    assert abs(at_rest[-1, 0] - truth_x) < 0.012 and abs(at_rest[-1, 0] - moving_params[-1, 0]) < 0.004
