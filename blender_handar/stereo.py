@@ -282,14 +282,21 @@ def _pts(hand, name) -> np.ndarray:
 
 def _row_extents(cnt, y0: float, y1: float, nbins: int):
     """Per row band between y0 and y1: (min x, max x) of the contour points in it (NaN where there are none)."""
-    lo = np.full(nbins, np.inf)
-    hi = np.full(nbins, -np.inf)
+    out = np.full((nbins, 2), np.nan)
     if len(cnt):
         b = np.floor((cnt[:, 1] - y0) / max(y1 - y0, 1e-9) * nbins).astype(int)
         ok = (b >= 0) & (b < nbins)
-        np.minimum.at(lo, b[ok], cnt[ok, 0])
-        np.maximum.at(hi, b[ok], cnt[ok, 0])
-    out = np.column_stack([lo, hi])
+        bo = b[ok]
+        if len(bo):
+            # per band by sorting the points by band and reducing each run (the same minima and maxima as
+            # np.minimum.at / np.maximum.at into +-inf-initialised bins, ~2x cheaper)
+            order = np.argsort(bo, kind="stable")
+            bs = bo[order]
+            xs = cnt[ok, 0][order]
+            starts = np.flatnonzero(np.concatenate(([True], bs[1:] != bs[:-1])))
+            ids = bs[starts]
+            out[ids, 0] = np.minimum.reduceat(xs, starts)
+            out[ids, 1] = np.maximum.reduceat(xs, starts)
     out[~np.isfinite(out)] = np.nan
     return out
 
@@ -748,11 +755,17 @@ def _parabola_peak(z):
     and its sub-pixel shift by the parabola through the peak and its two neighbours (clipped to +-0.5; none when
     the curve is not concave there)."""
     nk = z.shape[0]
+    rest = z.shape[1:]
+    z = z.reshape(nk, -1)
     bs = z.argmax(axis=0)
-    peak = np.take_along_axis(z, bs[None], 0)[0]
-    zm = np.take_along_axis(z, np.clip(bs - 1, 0, nk - 1)[None], 0)[0]
-    zp = np.take_along_axis(z, np.clip(bs + 1, 0, nk - 1)[None], 0)[0]
+    # the peak and its two neighbours by flat indexing (the same values as np.take_along_axis, ~2x cheaper)
+    cols = np.arange(z.shape[1])
+    peak = z[bs, cols]
+    zm = z[np.maximum(bs - 1, 0), cols]
+    zp = z[np.minimum(bs + 1, nk - 1), cols]
     inner = (bs > 0) & (bs < nk - 1)
+    if len(rest) != 1:
+        bs, peak, zm, zp, inner = (a.reshape(rest) for a in (bs, peak, zm, zp, inner))
     den = zm - 2 * peak + zp
     ok = inner & (den < -1e-9)
     delta = np.where(ok, 0.5 * (zm - zp) / np.where(ok, den, -1.0), 0.0)
