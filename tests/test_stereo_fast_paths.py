@@ -11,8 +11,9 @@ def _row_extents_plain(cnt, y0, y1, nbins):
     if len(cnt):
         b = np.floor((cnt[:, 1] - y0) / max(y1 - y0, 1e-9) * nbins).astype(int)
         ok = (b >= 0) & (b < nbins)
-        np.minimum.at(lo, b[ok], cnt[ok, 0])
-        np.maximum.at(hi, b[ok], cnt[ok, 0])
+        with np.errstate(invalid="ignore"):   # (NaN x in the test contours)
+            np.minimum.at(lo, b[ok], cnt[ok, 0])
+            np.maximum.at(hi, b[ok], cnt[ok, 0])
     out = np.column_stack([lo, hi])
     out[~np.isfinite(out)] = np.nan
     return out
