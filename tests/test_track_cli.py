@@ -49,7 +49,7 @@ def test_track_writes_one_contract_line_per_pair(handar, pairs, tmp_path):
 def test_track_rectified_independent_flags(handar, pairs, tmp_path):
     out = tmp_path / "t.jsonl"
     r = handar("track", "--calib", pairs / "rig.yml", "--left", str(pairs / "left*.png"), "--right",
-               str(pairs / "right*.png"), "--out", out, "--rectified", "--independent", "--quiet")
+               str(pairs / "right*.png"), "--out", out, "--rectified", "--independent", "--no-rest", "--quiet")
     assert r.returncode == 0, r.stderr
     assert len(read_lines(out)) == 3 and r.stderr == ""
 

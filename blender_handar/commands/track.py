@@ -48,6 +48,10 @@ def add_arguments(parser) -> None:
                         help="move the smoothed pose this many seconds ahead along its filtered velocity, taking "
                         "back part of the filter's lag on a moving hand (default 0: off; 0.02 halved the synthetic "
                         "demos' lag, 37 -> 16 ms, for +0.07 mm of still-hand jitter)")
+    parser.add_argument("--no-rest", action="store_true", help="do not switch the pose filter to its rest settings "
+                        "while the hand stays put in the picture (fingertips within 0.05 palm radii): the rest "
+                        "settings hold a still hand firmly (synthetic statics: jitter 0.87 -> 0.60 mm mean) and add "
+                        "a few ms of lag when a slow movement begins")
     parser.add_argument("--no-smoothing", action="store_true", help="report the raw per-frame pose")
     parser.add_argument("--debug-dir", metavar="DIR", help="write a picture per pair, DIR/<frame>_debug.jpg: left "
                         "view | right view with the hand masks, contours, palm circles, fingertips, rejected "
@@ -93,6 +97,8 @@ def run(args) -> int:
         settings.filter.position.beta = float(args.beta)
         settings.filter.rotation.beta = float(args.beta) / 10.0
     settings.filter.predict_s = float(args.predict)
+    if getattr(args, "no_rest", False):
+        settings.filter.rest_position = settings.filter.rest_rotation = None
     debug_every = int(getattr(args, "debug_every", 1))
     if debug_every < 1:
         raise HandARError("--debug-every must be at least 1")
