@@ -122,21 +122,31 @@ def test_independent_mode_carries_nothing():
     assert res[3].hands == []                                           # no hold
 
 
+def _still_scripts(hl, hr, n, edit):
+    """Scripts of ``n`` frames of copies of the still hand pair, each pair passed through ``edit(i, a, b)``."""
+    import copy
+
+    script_l, script_r = [], []
+    for i in range(n):
+        a, b = copy.copy(hl), copy.copy(hr)
+        edit(i, a, b)
+        script_l.append([a])
+        script_r.append([b])
+    return script_l, script_r
+
+
 def test_smoothing_reduces_jitter_of_noisy_detections():
     cal = ideal_rig()
     rng = np.random.default_rng(0)
     hl, hr, truth = hands_at(cal, [0.0, 0.0, 0.45], angles=(10, 10, 0))
-    import copy
 
-    script_l, script_r = [], []
-    for _ in range(90):
-        a, b = copy.copy(hl), copy.copy(hr)
-        a.fingertips = [tuple(np.array(p) + rng.normal(0, 0.7, 2)) for p in hl.fingertips]
-        b.fingertips = [tuple(np.array(p) + rng.normal(0, 0.7, 2)) for p in hr.fingertips]
-        a.palm_center = tuple(np.array(hl.palm_center) + rng.normal(0, 0.7, 2))
-        b.palm_center = tuple(np.array(hr.palm_center) + rng.normal(0, 0.7, 2))
-        script_l.append([a])
-        script_r.append([b])
+    def noise(i, a, b):
+        for h, h0 in ((a, hl), (b, hr)):
+            h.fingertips = [tuple(np.array(p) + rng.normal(0, 0.7, 2)) for p in h0.fingertips]
+        for h, h0 in ((a, hl), (b, hr)):
+            h.palm_center = tuple(np.array(h0.palm_center) + rng.normal(0, 0.7, 2))
+
+    script_l, script_r = _still_scripts(hl, hr, 90, noise)
     # the defaults are tuned for the low-noise synthetic sessions; for 0.7 px detection noise a lower beta
     filt = PoseFilterParams(OneEuroParams(0.5, 8.0, 1.0), OneEuroParams(0.5, 1.0, 1.0))
     tr = make_tracker(script_l, script_r, filter=filt)
@@ -482,20 +492,16 @@ def test_rest_filter_holds_a_still_hand_and_lets_a_moving_one_go():
     """Fingertips that stay put in the picture (within TrackerSettings.rest_tips_r palm radii) put the pose filter at
     rest (PoseFilterParams.rest_*): a still hand's jittering pose is held far more firmly than by the moving-hand
     parameters, and a hand that starts to move leaves rest at once and is followed."""
-    import copy
-
     cal = ideal_rig()
     rng = np.random.default_rng(1)
     hl, hr, _ = hands_at(cal, [0.0, 0.0, 0.45], angles=(10, 10, 0))
-    script_l, script_r = [], []
-    for i in range(60):
-        a, b = copy.copy(hl), copy.copy(hr)
-        # the palm centre (not the fingertips) jumps by ~1.5 mm between two places, as a far end does
+
+    def jumps(i, a, b):  # the palm centre (not the fingertips) jumps by ~1.5 mm between two places, as a far end does
         shift = np.array([0.0, 2.0 if i % 3 == 0 else 0.0])
-        a.palm_center = tuple(np.array(hl.palm_center) + shift + rng.normal(0, 0.3, 2))
-        b.palm_center = tuple(np.array(hr.palm_center) + shift + rng.normal(0, 0.3, 2))
-        script_l.append([a])
-        script_r.append([b])
+        for h, h0 in ((a, hl), (b, hr)):
+            h.palm_center = tuple(np.array(h0.palm_center) + shift + rng.normal(0, 0.3, 2))
+
+    script_l, script_r = _still_scripts(hl, hr, 60, jumps)
     for i in range(1, 31):  # then it moves sideways at 0.15 m/s
         a, b, _ = hands_at(cal, [0.005 * i, 0.0, 0.45], angles=(10, 10, 0))
         script_l.append([a])
