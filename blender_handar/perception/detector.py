@@ -52,7 +52,7 @@ import numpy as np
 
 from . import posture as _posture
 from .faces import cut_faces, detect_faces, on_face
-from .features import Hand, analyse_mask, cc_stats
+from .features import Hand, _label_groups, _label_max, analyse_mask, cc_stats
 from .skin import (EXPOSURE_BELOW, SkinModel, exposed_ycc, normalise_exposure, on_border, shifted_ycc, to_bgr8,
                    uniform_wall)
 
@@ -107,14 +107,15 @@ _WHOLE = np.zeros(0, np.float32)   # (cut_bridges' marker: work on the mask as g
 
 
 def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12, min_relative: float = 0.12,
-                dt_padded: np.ndarray | None = None) -> np.ndarray:
+                dt_padded: np.ndarray | None = None, blobs: np.ndarray | None = None) -> np.ndarray:
     """Remove thin skin-coloured strands (a stick, a cable, a line in the picture) that join two solid pieces, so
     that a hand is not merged with the other hand or with the room through them. Solid pieces = what survives an
     opening by a ``width`` disc (restored to their outline); thin parts touching a single piece (fingers) stay,
     thin parts touching two or more pieces of at least ``min_piece`` pixels and ``min_relative`` of the largest piece
     are removed (a fingertip beyond a thin, badly lit finger joint is a small piece: that finger stays).
     ``dt_padded``: the caller's distance transform of ``m01`` padded by one background pixel (the same the wide
-    disc's opening computes), when it has it."""
+    disc's opening computes), when it has it. ``blobs``: the labels of ``m01``'s 8-connected components, when the
+    caller has them (they only shorten the work: the result is the same)."""
     if width <= 7 and dt_padded is None:
         # on the box of the mask's pixels with a margin of ``width`` background pixels only: every step below gives
         # the same values there (the morphology reaches width // 2 per pass and sees background beyond the box
@@ -127,7 +128,8 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
         x0, y0 = x0 - x0 % 2, y0 - y0 % 2   # (on the frame's 2x2 block grid: the same component numbering)
         if (x1 - x0) * (y1 - y0) < 0.8 * H * W:
             sub = np.ascontiguousarray(m01[y0:y1, x0:x1])
-            cut = cut_bridges(sub, width, min_piece, min_relative, dt_padded=_WHOLE)
+            cut = cut_bridges(sub, width, min_piece, min_relative, dt_padded=_WHOLE,
+                              blobs=None if blobs is None else blobs[y0:y1, x0:x1])
             if cut is sub:
                 return m01
             out = m01.copy()
@@ -159,22 +161,38 @@ def cut_bridges(m01: np.ndarray, width: int = BRIDGE_WIDTH, min_piece: int = 12,
     big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
     if int(big.sum()) < 2:
         return m01
+    if blobs is not None:
+        # a thin part only touches pieces of its own blob of m01 (8-adjacent pixels of m01 are one component): with
+        # at most one big piece per blob, no thin part touches two. (A piece's blob: at a pixel of the piece on the
+        # top row of its box.)
+        qs = big.nonzero()[0]
+        tops = pst[qs, cv2.CC_STAT_TOP]
+        cols = (plab[tops] == qs[:, None].astype(plab.dtype)).argmax(axis=1)
+        bq = blobs[tops, cols]
+        if len(np.unique(bq)) == len(bq):
+            return m01
     n_t, tlab = _cc(thin)
     # which solid pieces each thin part touches: the largest and the smallest piece label in its 3x3 neighbourhood
-    # (each piece's label, 0 off the big pieces, and the same with 1e9 there: per-label tables gathered by np.take)
-    ids = np.arange(n_p, dtype=np.float32)
-    pl = _per_label(np.where(big, ids, np.float32(0)), plab)
+    # (each piece's label, 0 off the big pieces, and the same with a sentinel above every label there: per-label
+    # tables gathered by cv2.LUT / np.take; uint8 when the labels fit below 255 - the same labels, max and min)
+    if n_p <= 255:
+        ids, none = np.arange(n_p, dtype=np.uint8), np.uint8(255)
+        lab8 = plab.astype(np.uint8)
+        pl = cv2.LUT(lab8, _lut256(np.where(big, ids, np.uint8(0))))
+        pl_lo = cv2.LUT(lab8, _lut256(np.where(big, ids, none), none))
+    else:
+        ids, none = np.arange(n_p, dtype=np.float32), np.float32(1e9)
+        pl = _per_label(np.where(big, ids, np.float32(0)), plab)
+        pl_lo = _per_label(np.where(big, ids, none), plab)
     k3 = np.ones((3, 3), np.uint8)
     hi = cv2.dilate(pl, k3)
-    lo = cv2.erode(_per_label(np.where(big, ids, np.float32(1e9)), plab), k3)
+    lo = cv2.erode(pl_lo, k3)
     sel = (tlab > 0) & (hi > 0)
     if not sel.any():
         return m01
-    t = tlab[sel]
-    tmax = np.zeros(n_t, np.float32)
-    tmin = np.full(n_t, np.float32(1e9))
-    np.maximum.at(tmax, t, hi[sel])
-    np.minimum.at(tmin, t, lo[sel])
+    groups = _label_groups(tlab[sel])
+    tmax = _label_max(groups, hi[sel], np.zeros(n_t, hi.dtype))
+    tmin = _label_max(groups, lo[sel], np.full(n_t, none, lo.dtype), np.minimum)
     bridge = (tmax > 0) & (tmin < tmax)
     if not bridge.any():
         return m01
@@ -188,6 +206,13 @@ def _cc(m: np.ndarray):
     if m.size < 65536:
         return cv2.connectedComponents(m, connectivity=8, ltype=cv2.CV_16U)
     return cv2.connectedComponents(m, connectivity=8)
+
+
+def _lut256(table: np.ndarray, fill=0) -> np.ndarray:
+    """A per-label uint8 ``table`` (at most 256 labels) padded to cv2.LUT's 256 entries with ``fill``."""
+    full = np.full(256, fill, np.uint8)
+    full[:len(table)] = table
+    return full
 
 
 def _per_label(table: np.ndarray, lab: np.ndarray) -> np.ndarray:
@@ -414,18 +439,25 @@ class HandDetector:
         return m
 
     def _split_mask(self, m: np.ndarray, faces: list) -> np.ndarray:
+        cc = None
         if self.bridge_width:
-            m = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area)
+            # (the finger-bridge cut labels the mask anyway: labelled first, the thin-strand cut can skip masks
+            # without two solid pieces in one blob, and the finger-bridge cut reuses the labels when it left m as is)
+            cc = _cc_stats_boxed(m) if self.finger_bridge else None
+            m2 = cut_bridges(m, self.bridge_width, max(12, int(self.min_area_frac * m.size)), self.min_relative_area,
+                             blobs=None if cc is None else cc[1])
+            if m2 is not m:
+                m, cc = m2, None
         if self.finger_bridge:
-            m = self._cut_finger_bridges(m)
+            m = self._cut_finger_bridges(m, cc)
         return cut_faces(m, faces)  # cut faces out so that a hand touching the face survives as a blob
 
-    def _cut_finger_bridges(self, m01: np.ndarray) -> np.ndarray:
+    def _cut_finger_bridges(self, m01: np.ndarray, cc: tuple | None = None) -> np.ndarray:
         """Touching hands (a pointing finger on the other palm): in each large blob, a part thinner than
         ``finger_bridge`` x the blob's widest inscribed radius (a finger, not a palm or a forearm) that joins two
         solid, hand-sized pieces is cut, so that each hand is analysed on its own. A finger touching only its own
-        palm (every finger of one hand) stays."""
-        n, lab, st = _cc_stats_boxed(m01)
+        palm (every finger of one hand) stays. ``cc``: ``_cc_stats_boxed(m01)`` when the caller has it."""
+        n, lab, st = _cc_stats_boxed(m01) if cc is None else cc
         if n <= 1:
             return m01
         min_area = max(12, self.min_area_frac * m01.size)
@@ -482,7 +514,7 @@ class HandDetector:
         gx, gy = int(0.3 * w) + 2, int(0.3 * h) + 2
         x0, y0, x1, y1 = max(0, x - gx), max(0, y - gy), min(W, x + w + gx), min(H, y + h + gy)
         win = lab[y0:y1, x0:x1]
-        sel = (win == j).view(np.uint8)
+        sel = cv2.compare(win, int(j), cv2.CMP_EQ) if win.size else np.zeros(win.shape, np.uint8)   # (0/255)
         n_j = cv2.countNonZero(sel) if sel.size else 0
         other = (int(cv2.countNonZero(m01[y0:y1, x0:x1])) if sel.size else 0) - n_j
         out = {"frag": other / max(1.0, hand.area)}
@@ -757,7 +789,13 @@ class HandDetector:
         if not seed.any():
             return hands
         cand = self.last_candidates
-        m = self._split_mask(self._relearn(self._ycc, seed, int(RELEARN)), faces)
+        m = self._relearn(self._ycc, seed, int(RELEARN))
+        if RELEARN_AREA and float(np.count_nonzero(m & seed)) / max(1.0, float(seed.sum())) < RELEARN_AREA[0]:
+            # (the split below only clears pixels: a re-learnt mask keeping too few of the first look's pixels
+            # keeps too few after it - the early answer below, without splitting it)
+            self._cc_cache = None
+            return hands
+        m = self._split_mask(m, faces)
         if RELEARN_AREA and float(np.count_nonzero(m & seed)) / max(1.0, float(seed.sum())) < RELEARN_AREA[0]:
             # the re-learnt hands are blobs of m: when m itself keeps less than RELEARN_AREA[0] of the first look's
             # pixels, no reading of it passes the test below - the first look stays, without analysing m (the

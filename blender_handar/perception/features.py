@@ -252,6 +252,23 @@ def _nz(a: np.ndarray):
     return p[:, 1].astype(np.intp), p[:, 0].astype(np.intp)
 
 
+def _label_groups(labs: np.ndarray) -> tuple:
+    """(order, group starts, group labels) of ``labs`` sorted by label (stable): for :func:`_label_max`."""
+    o = np.argsort(labs, kind="stable")
+    ls = labs[o]
+    starts = np.flatnonzero(np.concatenate(([True], ls[1:] != ls[:-1]))) if len(ls) else np.zeros(0, np.intp)
+    return o, starts, ls[starts]
+
+
+def _label_max(groups: tuple, vals: np.ndarray, out: np.ndarray, ufunc=np.maximum) -> np.ndarray:
+    """``ufunc.at(out, labs, vals)`` (max or min) for the ``groups`` of ``labs`` (:func:`_label_groups`): the same
+    values from ``ufunc.reduceat`` over the label-sorted values (ufunc.at costs ~80 ns per element)."""
+    o, starts, at = groups
+    if len(starts):
+        out[at] = ufunc(out[at], ufunc.reduceat(vals[o], starts))
+    return out
+
+
 def cc_stats(m: np.ndarray, connectivity: int = 8):
     """``cv2.connectedComponentsWithStats(m, connectivity=...)`` with uint16 labels when they fit (fewer pixels
     than 65536, so fewer labels): OpenCV's int32-label path with statistics is the slow one (8-connected ~30-40 %
@@ -552,8 +569,7 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     if n < 2:
         return None
     ys, xs = _nz(res)
-    length = np.zeros(n)
-    np.maximum.at(length, lab[ys, xs], d_core[ys, xs] - ko)
+    length = _label_max(_label_groups(lab[ys, xs]), d_core[ys, xs] - ko, np.zeros(n))
     length[st[:, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r] = 0
     length[0] = 0
     j = int(length.argmax())
@@ -579,11 +595,10 @@ def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     if k < 3:
         return None
     labs = lab[ys, xs]
-    length = np.zeros(k)
-    np.maximum.at(length, labs, dfb[ys, xs])
+    groups = _label_groups(labs)
+    length = _label_max(groups, dfb[ys, xs], np.zeros(k))
     dc = np.hypot(xs - c[0], ys - c[1])
-    far = np.zeros(k)
-    np.maximum.at(far, labs, dc)
+    far = _label_max(groups, dc, np.zeros(k))
     dirs = []
     sx = sy = None
     for j in range(1, k):

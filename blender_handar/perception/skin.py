@@ -286,8 +286,9 @@ class SkinModel:
             hi /= max(float(hi.sum()), 1e-9)
             # a colour common in this picture is less likely skin, but by at most MAX_ODDS_DROP: a hand that
             # fills much of the frame (or a flat synthetic colour) must not be argued away by its own pixels
-            mixed = (1 - self.image_weight) * n + self.image_weight * hi
-            capped = np.minimum(mixed, MAX_ODDS_DROP * n)
+            n_mix, n_cap = self._non_terms()
+            mixed = n_mix + self.image_weight * hi
+            capped = np.minimum(mixed, n_cap)
             if DOMINANT < 1.0:
                 # ... unless the colour is the picture's dominant one: a wall or floor that fills a large share of
                 # the frame within a few chroma levels is background however skin-like it is
@@ -298,6 +299,16 @@ class SkinModel:
         ps = self.prior * s
         post = ps / (ps + (1 - self.prior) * n + 1e-12)
         return (post * 255.0).astype(np.float32)
+
+    def _non_terms(self) -> tuple:
+        """((1 - image_weight) x N, MAX_ODDS_DROP x N) of the learnt non-skin likelihood N: per-picture constants,
+        kept while N and the weight stay the same objects / value (the same arrays as computed per call)."""
+        key = (self.generic_non, self.image_weight)
+        c = getattr(self, "_non_cache", None)
+        if c is None or c[0][0] is not key[0] or c[0][1] != key[1]:
+            n = self.generic_non
+            c = self._non_cache = (key, ((1 - self.image_weight) * n, MAX_ODDS_DROP * n))
+        return c[1]
 
     def generic_probability(self, ycc: np.ndarray) -> np.ndarray:
         """Like :meth:`probability` of ``ycc`` but without this picture's own colours in the non-skin side (the
