@@ -391,6 +391,64 @@ def bench_speed(n_repeat: int = 5) -> dict:
     return out
 
 
+def bench_stages(n_repeat: int = 3) -> list:
+    """Where detect()'s time goes on the 24 photos at 640x480 (one OpenCV thread): CPU ms per detect() call and calls
+    per detect() of its stages, measured by wrapping them (nested stages are inside their callers' time; the
+    wrapping adds ~1 us per call). Rows: (stage, ms per detect, calls per detect, share of detect)."""
+    import functools
+
+    from blender_handar.perception import detector as D
+
+    cv2.setNumThreads(1)
+    imgs = [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
+            for r in read_labels()]
+    tot, cnt = {}, {}
+    stages = [("detect", D.HandDetector, "detect"),
+              ("  skin probability (reduce, YCrCb, grey world, posterior, back-projection)", D.HandDetector,
+               "probability"),
+              ("  candidate mask (hysteresis, bridge cuts, faces)", D.HandDetector, "_candidate_mask"),
+              ("    of which bridge cuts (thin strands, finger bridges)", D.HandDetector, "_split_mask"),
+              ("  blobs: features + context + score + posture (all looks)", D.HandDetector, "_hands_from_small_mask"),
+              ("    of which features.analyse_mask", D, "analyse_mask"),
+              ("  second look: re-learnt colours (unsure hand)", D.HandDetector, "_relearn_hands"),
+              ("  second look: room colours along the border (unsure hand)", D.HandDetector, "_border_look"),
+              ("  person colour learning from the palm", D.HandDetector, "_learn_from_palm")]
+    saved = []
+    try:
+        for label, obj, name in stages:
+            f = getattr(obj, name)
+            saved.append((obj, name, f))
+
+            def wrap(f=f, label=label):
+                @functools.wraps(f)
+                def g(*a, **k):
+                    c0 = time.process_time()
+                    try:
+                        return f(*a, **k)
+                    finally:
+                        tot[label] = tot.get(label, 0.0) + time.process_time() - c0
+                        cnt[label] = cnt.get(label, 0) + 1
+                return g
+            setattr(obj, name, wrap())
+        det = HandDetector(use_faces=False)
+        for im in imgs[:4]:
+            det.detect(im)
+        tot.clear()
+        cnt.clear()
+        for _ in range(n_repeat):
+            for im in imgs:
+                det.detect(im)
+    finally:
+        for obj, name, f in saved:
+            setattr(obj, name, f)
+    n = cnt.get("detect", 0)
+    rows = []
+    for label, obj, name in stages:
+        rows.append((label, 1000.0 * tot.get(label, 0.0) / n, cnt.get(label, 0) / n,
+                     tot.get(label, 0.0) / max(tot.get("detect", 1e-9), 1e-9)))
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="hand perception benchmark")
     ap.add_argument("--only", choices=("real", "loo", "dark", "sil", "synth", "speed"), action="append")
@@ -447,6 +505,13 @@ def main(argv=None) -> int:
         print(table(["stage", "median wall ms", "90th pct wall ms", "median CPU ms", "median of best-of-5 ms"],
                     [[k, f"{v[0]:.2f}", f"{v[1]:.2f}", f"{v[2]:.2f}", f"{v[3]:.2f}"] for k, v in sp.items()]))
         summary["speed_ms"] = {k: v[0] for k, v in sp.items()}
+        st = bench_stages()
+        print("\nWhere detect()'s CPU time goes (the same photos, 3 passes, mean per detect() call; indented rows are "
+              "inside the row above; the mask and blob rows count every look, the second-look rows are the part of "
+              "that spent in second looks, with their own probability and mask):\n")
+        print(table(["stage", "mean CPU ms per detect", "calls per detect", "share"],
+                    [[lab, f"{ms:.2f}", f"{c:.2f}", f"{100 * sh:.0f} %"] for lab, ms, c, sh in st]))
+        summary["speed_stages_ms"] = {lab.strip(): ms for lab, ms, _c, _sh in st}
     if a.json:
         Path(a.json).write_text(json.dumps(summary, indent=2, default=float))
     return 0
