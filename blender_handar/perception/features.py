@@ -262,7 +262,9 @@ def _label_groups(labs: np.ndarray) -> tuple:
 
 def _label_max(groups: tuple, vals: np.ndarray, out: np.ndarray, ufunc=np.maximum) -> np.ndarray:
     """``ufunc.at(out, labs, vals)`` (max or min) for the ``groups`` of ``labs`` (:func:`_label_groups`): the same
-    values from ``ufunc.reduceat`` over the label-sorted values (ufunc.at costs ~80 ns per element)."""
+    values from ``ufunc.reduceat`` over the label-sorted values (ufunc.at costs ~80 ns per element: worth it for
+    the bridge cut's strand pixels; the few hundred residual pixels of a blob's fingers stay with ufunc.at - the
+    sort's fixed cost made analyse_mask 1-3 % slower there)."""
     o, starts, at = groups
     if len(starts):
         out[at] = ufunc(out[at], ufunc.reduceat(vals[o], starts))
@@ -569,7 +571,8 @@ def _palm_by_fingers(m, dt, r, labw, stw, k):
     if n < 2:
         return None
     ys, xs = _nz(res)
-    length = _label_max(_label_groups(lab[ys, xs]), d_core[ys, xs] - ko, np.zeros(n))
+    length = np.zeros(n)
+    np.maximum.at(length, lab[ys, xs], d_core[ys, xs] - ko)
     length[st[:, cv2.CC_STAT_AREA] < MIN_COMPONENT * r * r] = 0
     length[0] = 0
     j = int(length.argmax())
@@ -595,10 +598,11 @@ def _wrist_from_fingers(resb, dfb, c, r, min_fingers, keep=None):
     if k < 3:
         return None
     labs = lab[ys, xs]
-    groups = _label_groups(labs)
-    length = _label_max(groups, dfb[ys, xs], np.zeros(k))
+    length = np.zeros(k)
+    np.maximum.at(length, labs, dfb[ys, xs])
     dc = np.hypot(xs - c[0], ys - c[1])
-    far = _label_max(groups, dc, np.zeros(k))
+    far = np.zeros(k)
+    np.maximum.at(far, labs, dc)
     dirs = []
     sx = sy = None
     for j in range(1, k):
