@@ -761,11 +761,18 @@ class Tracker:
             newcomers = [tr for tr in self.tracks if tr is not anchor and id(tr) in seen
                          and id(anchor) not in seen and tr.created > anchor.last_open
                          and seen[id(tr)].hand.posture == "open" and seen[id(tr)].pose is not None]
-            if newcomers:
+            # ... and so does the hand that carried the content before this anchor took it (the anchor's own track,
+            # after the other hand's track took the role over in a merge, or while the anchor's was lost): open
+            # with a pose while the anchor is out of sight (held-out demo seed 64 frames 53-59: the pointer's track
+            # held the role after leaving the view while the former anchor was tracked open in plain view)
+            returning = [tr for tr in self.tracks if tr is not anchor and tr.was_anchor and id(tr) in seen
+                         and id(anchor) not in seen and seen[id(tr)].hand.posture == "open"
+                         and seen[id(tr)].pose is not None]
+            if newcomers or returning:
                 anchor.role = "pointer"
                 anchor.was_anchor = False
                 anchor = None
-                cands = newcomers
+                cands = returning or newcomers
             else:
                 cands = []
         else:
@@ -780,7 +787,10 @@ class Tracker:
                 # still claims it - the other hand does not take the content over until the anchor has been away
                 # or closed for anchor_claim_s since it was last open (held-out demo seed 64 frames 42-: the
                 # pointer's fist read open took the content 134 mm away)
-                former = [tr for tr in self.tracks if tr.was_anchor and id(tr) in seen
+                # (a former anchor missed in this one frame - seen within the hold time - claims it as well: the
+                # other hand's track reading open next to it took the role at the first frame the anchor's
+                # detection failed; held-out demo seed 64 frame 48)
+                former = [tr for tr in self.tracks if tr.was_anchor and (id(tr) in seen or self._live(tr))
                           and t - tr.last_open <= st.anchor_claim_s]
                 if former:
                     cands = [tr for tr in cands if tr in former]
@@ -802,8 +812,9 @@ class Tracker:
                     and not self._consistent(tr, m, t)):
                 # the anchor seen but not open (partly hidden, or closing): its palm pose from this view is not
                 # reliable; hold the last open pose briefly
-                res = dataclasses.replace(tr.last, state="held", raw_camera_from_palm=None, posture=tr.posture,
-                                          extended_fingers=int(m.hand.extended_fingers),
+                # (in the role it has now: it may have taken the role this frame)
+                res = dataclasses.replace(tr.last, state="held", role=tr.role, raw_camera_from_palm=None,
+                                          posture=tr.posture, extended_fingers=int(m.hand.extended_fingers),
                                           palm_center_px=list(m.palm_center_px))
             elif m is not None:
                 res = self._result(tr, m, t)
