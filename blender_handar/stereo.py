@@ -1286,6 +1286,8 @@ def _span(rig, samples, cnt, direction, plane):
     the far end likewise), or (None, None)."""
     from .pose import ray_plane
 
+    if plane is None:  # (a degenerate disparity plane: plane_from_disparity gave none)
+        return None, None
     point, normal = plane
     top2 = cnt[int(np.argmax(cnt @ direction))]
     T = ray_plane(rig.ray(top2), point, normal)

@@ -83,6 +83,8 @@ class TrackerSettings:
     depth_interval: int = 3          # tracking: the depth map (SGBM) is recomputed every this many pairs while
     #                                  hands are tracked (every pair when none are, or in independent mode)
     split_touching: bool = True      # touching hands in the left depth mask are cut apart (Tracker._split_touching)
+    pair_by_depth: bool = True       # a left hand the outline association leaves unpaired while the right view holds
+    #                                  fewer blobs is paired by its depth-map disparity (Tracker._unpaired_by_depth)
     palm_hint: bool = True           # the anchor's last palm centre guides the detector's palm circle (_palm_hints)
     face_interval: int = 30          # faces (Haar) looked for in the left view every this many pairs (0: never); a
     #                                  face within reach passes the depth gate: it is left out of the near region
@@ -365,6 +367,8 @@ class Tracker:
                     pairs.append((i, j, pl, pr, d0))
             else:
                 pairs = associate(self.rig, hl, hr, self.settings.stereo, expected=expected)
+                if self.settings.pair_by_depth:
+                    pairs += self._unpaired_by_depth(hl, hr, pairs, depth_masks, expected)
             self._mask_left = None
             t_rect = 0.0
             for i, j, pl, pr, d0 in pairs:
@@ -441,6 +445,31 @@ class Tracker:
             stand_in = OutlineHand(np.round(c - dx).astype(np.int32), (int(round(x - d)), y, w, hh), float(h.area),
                                    (float(h.palm_center[0] - d), float(h.palm_center[1])), float(h.palm_radius))
             out.append((i, i, Lc[i], pr, float(d), stand_in))
+        return out
+
+    def _unpaired_by_depth(self, hl, hr, pairs, depth_masks, expected) -> list:
+        """Left hands the outline association left unpaired while the right view holds fewer blobs than the left
+        (the hands touch in the right view only - parallax - and its one blob's outline belongs to both: no row
+        shift fits either hand), paired by their depth-map disparity instead (:meth:`_pairs_from_depth`; held-out
+        demo seed 64 frames 35-45: the anchor, apart from the other hand's fist in the left view, went unmeasured
+        and lost its role). A disparity more than 25 % (and 10 px) away from the hand's track's is not taken (as in
+        :func:`associate`). The right stand-ins are appended to ``hr``. Depth segmentation, tracking mode only."""
+        if depth_masks is None or self.segmenter is None or self.independent or len(hr) >= len(hl):
+            return []
+        done = {i for i, *_ in pairs}
+        out = []
+        for i in range(len(hl)):
+            if i in done:
+                continue
+            got = self._pairs_from_depth([hl[i]], depth_masks[2])
+            if not got:
+                continue
+            _, _, pl, pr, d0, stand_in = got[0]
+            e = expected[i]
+            if e is not None and abs(d0 - e) > max(10.0, 0.25 * e):
+                continue
+            hr.append(stand_in)
+            out.append((i, len(hr) - 1, pl, pr, d0))
         return out
 
     def _look_for_faces(self, left, timings) -> list:
@@ -722,6 +751,16 @@ class Tracker:
                             assign = {b: self.tracks[a] for a, b in zip(tis, mis)}
             if assign:
                 break
+        anchor = next((tr for tr in self.tracks if tr.role == "anchor"), None)
+        if anchor is not None and anchor.raw_pose is not None and all(tr is not anchor for tr in assign.values()):
+            # the anchor got no measurement, but one agrees with its last measured pose (position, palm normal and
+            # +Y: _consistent): that is the anchor - the other hand's track that took it by distance and posture
+            # jumped onto the anchor (held-out demo seed 64 frame 52: the pointer's track, 99 mm away, took the
+            # anchor's open view from the anchor's track whose last view read "other")
+            agree = [(float(vnorm(m.center - anchor.raw_pose[:3, 3])), mi) for mi, m in enumerate(meas)
+                     if self._consistent(anchor, m, t)]
+            if agree:
+                assign[min(agree)[1]] = anchor
         for mi, m in enumerate(meas):
             if mi not in assign:
                 tr = _Track(self.next_id, st)
