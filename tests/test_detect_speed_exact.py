@@ -10,6 +10,7 @@ import pytest
 
 from blender_handar.perception import detector as D
 from blender_handar.perception import skin as S
+from tests.helpers import cut_bridges_plain
 
 
 def _photos(root, n=6):
@@ -110,50 +111,6 @@ def _mask_from_prob_ref(det, p, threshold):
     return strong[lab].astype(np.uint8)
 
 
-def _cut_bridges_ref(m01, width, min_piece, min_relative):
-    if width <= 7:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
-        solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
-    else:
-        r = 0.5 * width
-        dt = cv2.distanceTransform(cv2.copyMakeBorder(m01, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2,
-                                   3)[1:-1, 1:-1]
-        core = (dt > r).astype(np.uint8)
-        if not core.any():
-            return m01
-        solid = m01 & (cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= 2 * r).astype(np.uint8)
-    thin = m01 & (1 - solid)
-    if not thin.any():
-        return m01
-    n_p, plab, pst, _ = cv2.connectedComponentsWithStats(solid, connectivity=8)
-    if n_p <= 2:
-        return m01
-    big = np.zeros(n_p, bool)
-    areas = pst[1:, cv2.CC_STAT_AREA]
-    big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
-    if int(big.sum()) < 2:
-        return m01
-    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
-    pl = np.where(big[plab], plab, 0).astype(np.float32)
-    k3 = np.ones((3, 3), np.uint8)
-    hi = cv2.dilate(pl, k3)
-    lo = cv2.erode(np.where(pl > 0, pl, np.float32(1e9)), k3)
-    sel = (tlab > 0) & (hi > 0)
-    if not sel.any():
-        return m01
-    t = tlab[sel]
-    tmax = np.zeros(n_t, np.float32)
-    tmin = np.full(n_t, np.float32(1e9))
-    np.maximum.at(tmax, t, hi[sel])
-    np.minimum.at(tmin, t, lo[sel])
-    bridge = (tmax > 0) & (tmin < tmax)
-    if not bridge.any():
-        return m01
-    out = m01.copy()
-    out[bridge[tlab]] = 0
-    return out
-
-
 def test_masks_and_bridge_cuts_unchanged(photos):
     det = D.HandDetector(adapt=False, use_faces=False)
     cut = 0
@@ -169,7 +126,7 @@ def test_masks_and_bridge_cuts_unchanged(photos):
             m2[38:41, 40:70] = 1
             for width, piece, rel in ((5, 12, 0.12), (9, 24, 0.2), (13, 24, 0.2)):
                 for mm in (m, m2):
-                    ref = _cut_bridges_ref(mm, width, piece, rel)
+                    ref = cut_bridges_plain(mm, width, piece, rel)
                     got = D.cut_bridges(mm, width, piece, rel)
                     assert np.array_equal(got, ref)
                     cut += int(not np.array_equal(ref, mm))
@@ -313,7 +270,6 @@ def _relearn_hands_ref(det, hands, s, faces, full_wh):
 
 
 def test_relearning_shortcut_gives_the_plain_answer(photos):
-    import copy
     det = D.HandDetector(adapt=False, use_faces=False)
     pruned = 0
     for im in photos:

@@ -12,6 +12,7 @@ import pytest
 from blender_handar.perception import detector as D
 from blender_handar.perception import features as F
 from blender_handar.perception import skin as S
+from tests.helpers import cut_bridges_plain
 
 
 @pytest.fixture(scope="module")
@@ -34,47 +35,6 @@ def test_label_max_is_ufunc_at():
         np.minimum.at(ref, labs, vals)
         got = F._label_max(F._label_groups(labs), vals, np.full(k, np.float32(1e9)), np.minimum)
         assert got.dtype == np.float32 and np.array_equal(got, ref)
-
-
-def _cut_bridges_plain(m01, width, min_piece, min_relative):
-    """The thin-strand cut without shortcuts: the whole frame, float label maps, ufunc.at."""
-    if width <= 7:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width))
-        solid = cv2.dilate(cv2.morphologyEx(m01, cv2.MORPH_OPEN, k), k) & m01
-    else:
-        r = 0.5 * width
-        dt = cv2.distanceTransform(cv2.copyMakeBorder(m01, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2,
-                                   3)[1:-1, 1:-1]
-        core = (dt > r).astype(np.uint8)
-        if not core.any():
-            return m01
-        solid = m01 & (cv2.distanceTransform(1 - core, cv2.DIST_L2, 3) <= 2 * r).astype(np.uint8)
-    thin = m01 & (1 - solid)
-    if not thin.any():
-        return m01
-    n_p, plab, pst, _ = cv2.connectedComponentsWithStats(solid, connectivity=8)
-    if n_p <= 2:
-        return m01
-    big = np.zeros(n_p, bool)
-    areas = pst[1:, cv2.CC_STAT_AREA]
-    big[1:] = areas >= max(min_piece, min_relative * float(areas.max()))
-    if int(big.sum()) < 2:
-        return m01
-    n_t, tlab = cv2.connectedComponents(thin, connectivity=8)
-    pl = np.where(big[plab], plab, 0).astype(np.float32)
-    k3 = np.ones((3, 3), np.uint8)
-    hi = cv2.dilate(pl, k3)
-    lo = cv2.erode(np.where(pl > 0, pl, np.float32(1e9)), k3)
-    sel = (tlab > 0) & (hi > 0)
-    t = tlab[sel]
-    tmax = np.zeros(n_t, np.float32)
-    tmin = np.full(n_t, np.float32(1e9))
-    np.maximum.at(tmax, t, hi[sel])
-    np.minimum.at(tmin, t, lo[sel])
-    bridge = (tmax > 0) & (tmin < tmax)
-    out = m01.copy()
-    out[bridge[tlab]] = 0
-    return out
 
 
 def _masks(photos):
@@ -116,7 +76,7 @@ def test_bridge_cut_shortcuts_give_the_plain_cut(photos):
         blobs = cv2.connectedComponents(m, connectivity=8)[1]
         for width, piece, rel in ((5, 136, 0.12), (5, 12, 0.01), (3, 5, 0.01), (3, 12, 0.05), (9, 24, 0.2),
                                   (13, 24, 0.2)):
-            ref = _cut_bridges_plain(m, width, piece, rel)
+            ref = cut_bridges_plain(m, width, piece, rel)
             for b in (None, blobs):
                 got = D.cut_bridges(m, width, piece, rel, blobs=b)
                 assert np.array_equal(got, ref), (width, piece, rel, b is None)
@@ -124,7 +84,7 @@ def test_bridge_cut_shortcuts_give_the_plain_cut(photos):
                     assert got is m   # (nothing cut: the mask itself, which callers test by identity)
             cut += int(not np.array_equal(ref, m))
     assert cut, "some masks had bridges to cut"
-    assert not np.array_equal(_cut_bridges_plain(masks[-1], 3, 5, 0.01), masks[-1]), "the grid's strands are cut"
+    assert not np.array_equal(cut_bridges_plain(masks[-1], 3, 5, 0.01), masks[-1]), "the grid's strands are cut"
 
 
 def test_mask_split_labelling_once_is_the_plain_split(photos):
