@@ -132,7 +132,7 @@ class PoseFilterParams:
     # hand's noise)
     predict_s: float = 0.0
     # rest (None: off): the parameters used while the caller says the hand is still by image evidence (the
-    # tracker: its fingertips have stayed within a tenth of a palm radius in the picture). The pose measured from a
+    # tracker: its fingertips have stayed within 0.05 palm radii in the picture). The pose measured from a
     # still hand is not still: the far end jumps between two fingertips of equal height, the palm plane between
     # outlines a pixel apart, by a few mm and degrees from frame to frame, and One Euro reads those jumps as
     # speed and opens up. Image stillness does not: a hand that starts to move leaves rest within a few pixels.

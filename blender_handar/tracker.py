@@ -209,7 +209,7 @@ class _Track:
         self.axis_jumps = 0
         self.tips_px = None              # last frame's left-view fingertips and palm radius (px)
         self.tips_ref = None             # ... and those of the first frame of the current still run
-        self.still = False               # this frame's fingertips within still_tips_r of tips_ref (_span_limit)
+        self.still = False               # at rest: fingertips within rest_tips_r of tips_ref, radius too (_span_limit)
         self.spans = collections.deque(maxlen=max(1, int(settings.span_frames)))
         self.d0 = None                   # the disparity its dense stereo was centred on last (right_features="depth")
         self.far_webs = collections.deque(maxlen=max(1, int(settings.web_frames)))  # web_far_m of recent frames
