@@ -58,6 +58,11 @@ class StereoSettings:
     #                                 sessions), which only makes webs shallower. Off the synthetic GT masks' and
     #                                 segmented masks' (deepest web - true centre) / width: 0.55-0.66 / 0.6-0.7
     #                                 (_center_from_webs); needs the far-end rule on (center_from_tip_r)
+    axis_from_webs: float = 20.0    # open hand, thumb and four fingers apart with the middle finger's two webs
+    #                                 seen: +Y from the arm's end of the detector's wrist->fingers line to the middle
+    #                                 finger's base (_axis_through_middle), when within this many degrees of the
+    #                                 detector's direction (0: off). The detector's line runs through its palm
+    #                                 centre, which sits across the hand towards the thumb: +Y tilted 2-4 deg
     tip_dense_radius: float = 0.6   # fingertip depth from dense outline samples within this many radii
     center_across: bool = True      # open hand: palm centre across the hand = the middle of the palm's width
     center_across_still_width: float = 2.5  # a still anchor's (span_limit_m given) slice across the palm counts
@@ -145,6 +150,8 @@ class StereoHand:
     valleys_left_rect: np.ndarray    # (m, 2)
     dense_points: np.ndarray | None = None  # (k, 3) u, v, d samples used (full-res rectified px), for debugging
     axis: np.ndarray | None = None   # (3,) unit +Y on the palm plane (towards the fingers)
+    axis_webs: np.ndarray | None = None  # (3,) unit +Y through the middle finger's base (_axis_through_middle),
+    #                                      when its webs were seen (then ``axis`` is it)
     palm_center_dt: np.ndarray | None = None  # the detector's palm centre on the plane (before the tip rule)
     radius_m: float | None = None    # this view's palm radius (distance transform) in metres on the plane
     far_along_m: float | None = None  # the open hand's far end (middle fingertip), metres from the centre along +Y
@@ -1281,6 +1288,83 @@ def _center_from_webs(rig: StereoRig, cnt, valleys, tips, thumb, center, normal,
     return center + (deepest - k * width) * axis
 
 
+def _border_exit(p, d, size):
+    """Where the ray from ``p`` along ``d`` (image pixels) leaves the image of ``size`` (w, h); None if it never does."""
+    ts = [(lim - p[k]) / d[k] for k, lim in ((0, 0.0), (0, size[0] - 1.0), (1, 0.0), (1, size[1] - 1.0))
+          if abs(d[k]) > 1e-9 and (lim - p[k]) / d[k] > 0]
+    return p + min(ts) * d if ts else None
+
+
+def _axis_through_middle(rig: StereoRig, hand, center, normal, axis, r3, max_deg: float):
+    """(+Y, the new direction or None): the detector's wrist->fingers line moved to run through the middle finger's
+    base. The detector's direction runs from its palm centre (a distance-transform maximum: pulled across the hand
+    towards the thumb and the wrist) away from where the arm enters the picture; the palm's +Y runs from the palm
+    centre to the middle finger's base. On the plane: from the arm's end of the detector's line (where it leaves the
+    left image: the arm's entry when the arm enters through a border) to the middle finger's base between its webs
+    (_middle_base): a long baseline, so an error of the centre across the hand barely turns it. Kept only when
+    within ``max_deg`` of the detector's direction; else (or no webs) the detector's direction."""
+    from .pose import ray_plane
+
+    base = _middle_base(rig, rig.rectify_points("left", _pts(hand, "valleys")),
+                        rig.rectify_points("left", _pts(hand, "fingertips")), getattr(hand, "thumb_index", None),
+                        center, normal, axis, r3)
+    if base is None:
+        return axis, None
+    c2 = np.asarray(hand.palm_center, np.float64).reshape(2)
+    d2 = -np.asarray(getattr(hand, "direction", (0.0, -1.0)), np.float64).reshape(2)
+    end = _border_exit(c2, d2, rig.image_size)
+    if end is None:
+        return axis, None
+    E = ray_plane(rig.ray(rig.rectify_points("left", end[None])[0]), center, normal)
+    if E is None:
+        return axis, None
+    v = base - E
+    v = v - float(v @ normal) * normal
+    if vnorm(v) < 1.5 * r3:
+        return axis, None
+    u = v / vnorm(v)
+    if float(u @ axis) < math.cos(math.radians(max_deg)):
+        return axis, None
+    return u, u
+
+
+def _middle_base(rig: StereoRig, valleys, tips, thumb, center, normal, axis, r3):
+    """The middle finger's base (3D, on the plane through ``center`` with ``normal``): the midpoint of its two webs,
+    or None. Needs the thumb and four other fingertips, none within 0.35 palm radii of another. The fingers radiate
+    from the palm: ordered by their angle about the palm centre (on the plane) from the thumb's side they are index,
+    middle, ring, little; the middle finger's webs are the valleys at an angle between it and each neighbour, both
+    neighbours at least WEB_MIN_NEIGHBOUR_R radii farther out than the valley (the one nearest the bisector of the
+    two fingertips' angles when several are). Left or right hand, palm or back towards the camera alike: only the
+    side of the thumb is used."""
+    tips = np.asarray(tips, np.float64).reshape(-1, 2)
+    valleys = np.asarray(valleys, np.float64).reshape(-1, 2)
+    if thumb is None or not 0 <= thumb < len(tips) or len(tips) != 5 or len(valleys) < 2:
+        return None
+    keep = [k for k in range(5) if k != thumb]
+    across = cross3(axis, normal)
+    across /= max(vnorm(across), 1e-12)
+    P = _on_plane(rig, np.vstack([tips[keep], tips[thumb:thumb + 1], valleys]), center, normal)
+    if P is None:
+        return None
+    s, t = (P - center) @ axis, (P - center) @ across
+    ang, rad = np.arctan2(t, s), np.hypot(s, t)
+    o = np.argsort(ang[:4])
+    if abs(ang[4] - ang[o[0]]) > abs(ang[4] - ang[o[-1]]):
+        o = o[::-1]                                   # index, middle, ring, little
+    if min(float(vnorm(P[a] - P[b])) for a, b in zip(o[:-1], o[1:])) < 0.35 * r3:
+        return None
+    av, rv = ang[5:], rad[5:]
+    webs = []
+    for a, b in ((o[0], o[1]), (o[1], o[2])):
+        lo, hi = sorted((ang[a], ang[b]))
+        sel = (av > lo) & (av < hi) & (min(rad[a], rad[b]) - rv >= WEB_MIN_NEIGHBOUR_R * r3)
+        if not sel.any():
+            return None
+        k = np.flatnonzero(sel)[int(np.argmin(np.abs(av[sel] - 0.5 * (lo + hi))))]
+        webs.append(P[5 + k])
+    return 0.5 * (webs[0] + webs[1])
+
+
 def _span(rig, samples, cnt, direction, plane):
     """(far end -> wrist-most outline point, metres along the hand on ``plane``; per sample: its distance from
     the far end likewise), or (None, None)."""
@@ -1440,7 +1524,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
             center, normal = None, None
     axis = None
     center_dt = center
-    r_meas = far_along = web_far = None
+    r_meas = far_along = web_far = axis_webs = None
     if center is not None:
         r_meas = scale_r * center[2] / rig.f
         # +Y on the plane: the detector's wrist->fingers direction lifted onto the palm plane
@@ -1488,6 +1572,9 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                 if settings.center_across:
                     wmax = settings.center_across_still_width if span_limit_m is not None else CENTER_ACROSS_MAX_W
                     center = _center_across(rig, cnt, center, normal, axis, r3, wmax)
+                if settings.axis_from_webs and is_open:
+                    axis, axis_webs = _axis_through_middle(rig, hl, center, normal, axis, r3,
+                                                           settings.axis_from_webs)
     if center is not None and front_shift is not None and settings.center_mid_plane:
         # the silhouette (its distance-transform centre, outline, webs, far end) is the hand's mid-plane seen from
         # the camera: its point on the mid-plane, moved out along the normal to the palm's front, not along the
@@ -1531,4 +1618,4 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                       palm_center=np.asarray(center, np.float64), plane_normal=normal, plane_inliers=inliers,
                       fingertips=tips3, valleys=vall3, fingertips_left_rect=tips_l, valleys_left_rect=vall_l,
                       dense_points=samples, axis=axis, palm_center_dt=center_dt, radius_m=r_meas,
-                      far_along_m=far_along, span_m=span_m, web_far_m=web_far)
+                      far_along_m=far_along, span_m=span_m, web_far_m=web_far, axis_webs=axis_webs)
