@@ -1305,6 +1305,8 @@ def _axis_through_middle(rig: StereoRig, hand, center, normal, axis, r3, max_deg
     within ``max_deg`` of the detector's direction; else (or no webs) the detector's direction."""
     from .pose import ray_plane
 
+    if getattr(hand, "thumb_index", None) is None or len(getattr(hand, "fingertips", ())) != 5:
+        return axis, None                             # (_middle_base's first test, before any rectification)
     base = _middle_base(rig, rig.rectify_points("left", _pts(hand, "valleys")),
                         rig.rectify_points("left", _pts(hand, "fingertips")), getattr(hand, "thumb_index", None),
                         center, normal, axis, r3)
