@@ -58,6 +58,9 @@ class StereoSettings:
     #                                 sessions), which only makes webs shallower. Off the synthetic GT masks' and
     #                                 segmented masks' (deepest web - true centre) / width: 0.55-0.66 / 0.6-0.7
     #                                 (_center_from_webs); needs the far-end rule on (center_from_tip_r)
+    center_on_middle: bool = True   # ... and then the palm centre across the hand on the line through that base
+    #                                 along +Y (the palm frame's definition): 19 sessions centre <= 5 mm 5 -> 6,
+    #                                 mean 11.22 -> 11.01 mm (static54 5.9 -> 4.0, static55 9.3 -> 7.9), held-out =
     axis_from_webs: float = 20.0    # open hand, thumb and four fingers apart with the middle finger's two webs
     #                                 seen: +Y from the arm's end of the detector's wrist->fingers line to the middle
     #                                 finger's base (_axis_through_middle), when within this many degrees of the
@@ -1296,7 +1299,7 @@ def _border_exit(p, d, size):
 
 
 def _axis_through_middle(rig: StereoRig, hand, center, normal, axis, r3, max_deg: float):
-    """(+Y, the new direction or None): the detector's wrist->fingers line moved to run through the middle finger's
+    """(+Y, the new direction or None, the middle finger's base or None): the detector's wrist->fingers line moved to run through the middle finger's
     base. The detector's direction runs from its palm centre (a distance-transform maximum: pulled across the hand
     towards the thumb and the wrist) away from where the arm enters the picture; the palm's +Y runs from the palm
     centre to the middle finger's base. On the plane: from the arm's end of the detector's line (where it leaves the
@@ -1306,28 +1309,28 @@ def _axis_through_middle(rig: StereoRig, hand, center, normal, axis, r3, max_deg
     from .pose import ray_plane
 
     if getattr(hand, "thumb_index", None) is None or len(getattr(hand, "fingertips", ())) != 5:
-        return axis, None                             # (_middle_base's first test, before any rectification)
+        return axis, None, None                       # (_middle_base's first test, before any rectification)
     base = _middle_base(rig, rig.rectify_points("left", _pts(hand, "valleys")),
                         rig.rectify_points("left", _pts(hand, "fingertips")), getattr(hand, "thumb_index", None),
                         center, normal, axis, r3)
     if base is None:
-        return axis, None
+        return axis, None, None
     c2 = np.asarray(hand.palm_center, np.float64).reshape(2)
     d2 = -np.asarray(getattr(hand, "direction", (0.0, -1.0)), np.float64).reshape(2)
     end = _border_exit(c2, d2, rig.image_size)
     if end is None:
-        return axis, None
+        return axis, None, None
     E = ray_plane(rig.ray(rig.rectify_points("left", end[None])[0]), center, normal)
     if E is None:
-        return axis, None
+        return axis, None, None
     v = base - E
     v = v - float(v @ normal) * normal
     if vnorm(v) < 1.5 * r3:
-        return axis, None
+        return axis, None, None
     u = v / vnorm(v)
     if float(u @ axis) < math.cos(math.radians(max_deg)):
-        return axis, None
-    return u, u
+        return axis, None, None
+    return u, u, base
 
 
 def _middle_base(rig: StereoRig, valleys, tips, thumb, center, normal, axis, r3):
@@ -1575,8 +1578,14 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                     wmax = settings.center_across_still_width if span_limit_m is not None else CENTER_ACROSS_MAX_W
                     center = _center_across(rig, cnt, center, normal, axis, r3, wmax)
                 if settings.axis_from_webs and is_open:
-                    axis, axis_webs = _axis_through_middle(rig, hl, center, normal, axis, r3,
-                                                           settings.axis_from_webs)
+                    axis, axis_webs, base = _axis_through_middle(rig, hl, center, normal, axis, r3,
+                                                                 settings.axis_from_webs)
+                    if axis_webs is not None and settings.center_on_middle:
+                        # the palm frame's +Y points from the centre to the middle finger's base: the centre lies on
+                        # the line through that base along +Y (across the hand: where the base is)
+                        across = cross3(axis, normal)
+                        across /= max(vnorm(across), 1e-12)
+                        center = center + float((base - center) @ across) * across
     if center is not None and front_shift is not None and settings.center_mid_plane:
         # the silhouette (its distance-transform centre, outline, webs, far end) is the hand's mid-plane seen from
         # the camera: its point on the mid-plane, moved out along the normal to the palm's front, not along the

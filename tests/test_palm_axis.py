@@ -108,13 +108,16 @@ def test_axis_through_the_middle_base_undoes_a_centre_pulled_towards_the_thumb()
         old = _lift(np.asarray(hand.palm_center) + 10 * d) - _lift(np.asarray(hand.palm_center))
         old /= np.linalg.norm(old)
         assert _deg(old, yv) > 2.0                                # the detector's +Y: tilted by the centre's error
-        new, through = _axis_through_middle(rig, hand, c3, NORMAL, old, R3, 20.0)
+        new, through, base = _axis_through_middle(rig, hand, c3, NORMAL, old, R3, 20.0)
         assert through is not None and np.allclose(new, through)
+        # the middle finger's base lies on the true +Y line through the true centre (stereo_hand puts the palm
+        # centre across the hand there: StereoSettings.center_on_middle)
+        assert abs(float((base - c3) @ np.cross(yv, NORMAL))) < 5e-4
         assert _deg(new, yv) < 0.2, (theta, _deg(new, yv))
         assert abs(float(new @ NORMAL)) < 1e-9                    # on the palm plane
         # beyond the allowed turn, or without the webs: the detector's direction stays
-        same, none = _axis_through_middle(rig, hand, c3, NORMAL, old, R3, 1.0)
+        same, none, _ = _axis_through_middle(rig, hand, c3, NORMAL, old, R3, 1.0)
         assert none is None and np.allclose(same, old)
         hand.thumb_index = None
-        same, none = _axis_through_middle(rig, hand, c3, NORMAL, old, R3, 20.0)
-        assert none is None and np.allclose(same, old)
+        same, none, base = _axis_through_middle(rig, hand, c3, NORMAL, old, R3, 20.0)
+        assert none is None and base is None and np.allclose(same, old)
