@@ -1171,6 +1171,12 @@ def _on_plane(rig: StereoRig, uv, point, normal):
     return rays * (float(normal @ point) / den)[:, None]
 
 
+def _across(axis, normal) -> np.ndarray:
+    """The unit direction across the hand on the palm plane: +Y (``axis``) x the plane's ``normal``."""
+    a = cross3(axis, normal)
+    return a / max(vnorm(a), 1e-12)
+
+
 def _slice_sides(s, t, lines, t0: float = 0.0):
     """For each line s = ``lines[i]`` across the closed outline (s, t) (coordinates along and across the hand): the
     nearest crossing above ``t0`` and the nearest below it (inf / -inf where there is none)."""
@@ -1194,8 +1200,7 @@ def _center_across(rig: StereoRig, cnt, center, normal, axis, r3, max_width: flo
     P = _on_plane(rig, cnt, center, normal)  # the outline on the palm plane
     if P is None:
         return center
-    across = cross3(axis, normal)
-    across /= max(vnorm(across), 1e-12)
+    across = _across(axis, normal)
     s = (P - center) @ axis
     t = (P - center) @ across
     a, b = _slice_sides(s, t, np.array([-0.4, -0.2, 0.0, 0.2, 0.4]) * r3)   # 5 lines across the palm
@@ -1258,8 +1263,7 @@ def _center_from_webs(rig: StereoRig, cnt, valleys, tips, thumb, center, normal,
     keep = [i for i in range(len(tips)) if i != thumb]
     if len(keep) < 3 or len(valleys) < 2 or len(cnt) < 8:
         return None
-    across = cross3(axis, normal)
-    across /= max(vnorm(across), 1e-12)
+    across = _across(axis, normal)
     P = _on_plane(rig, np.vstack([cnt, valleys, tips[keep]]), center, normal)
     if P is None:
         return None
@@ -1346,8 +1350,7 @@ def _middle_base(rig: StereoRig, valleys, tips, thumb, center, normal, axis, r3)
     if thumb is None or not 0 <= thumb < len(tips) or len(tips) != 5 or len(valleys) < 2:
         return None
     keep = [k for k in range(5) if k != thumb]
-    across = cross3(axis, normal)
-    across /= max(vnorm(across), 1e-12)
+    across = _across(axis, normal)
     P = _on_plane(rig, np.vstack([tips[keep], tips[thumb:thumb + 1], valleys]), center, normal)
     if P is None:
         return None
@@ -1583,8 +1586,7 @@ def stereo_hand(rig: StereoRig, hl, hr, pl, pr, left_img, right_img, settings: S
                     if axis_webs is not None and settings.center_on_middle:
                         # the palm frame's +Y points from the centre to the middle finger's base: the centre lies on
                         # the line through that base along +Y (across the hand: where the base is)
-                        across = cross3(axis, normal)
-                        across /= max(vnorm(across), 1e-12)
+                        across = _across(axis, normal)
                         center = center + float((base - center) @ across) * across
     if center is not None and front_shift is not None and settings.center_mid_plane:
         # the silhouette (its distance-transform centre, outline, webs, far end) is the hand's mid-plane seen from

@@ -358,12 +358,17 @@ def print_synth(r) -> None:
                   " ".join(str(x["got"]) for x in r["rows"] if x["key"] == k)] for k in keys]))
 
 
+def speed_photos() -> list:
+    """The 24 real photos resized to 640x480, with OpenCV on one thread (the speed target's conditions)."""
+    cv2.setNumThreads(1)
+    return [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
+            for r in read_labels()]
+
+
 def bench_speed(n_repeat: int = 5) -> dict:
     """Median wall-clock and CPU (process) time per call on the 24 photos resized to 640x480, one OpenCV thread.
     The CPU time is the fairer number on a shared machine (other jobs inflate the wall clock)."""
-    cv2.setNumThreads(1)
-    imgs = [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
-            for r in read_labels()]
+    imgs = speed_photos()
 
     def timed(fn, items):
         wall, cpu = [], []
@@ -399,9 +404,7 @@ def bench_stages(n_repeat: int = 3) -> list:
 
     from blender_handar.perception import detector as D
 
-    cv2.setNumThreads(1)
-    imgs = [cv2.resize(cv2.imread(str(REAL / "images" / r["file"])), (640, 480), interpolation=cv2.INTER_AREA)
-            for r in read_labels()]
+    imgs = speed_photos()
     tot, cnt = {}, {}
     stages = [("detect", D.HandDetector, "detect"),
               ("  skin probability (reduce, YCrCb, grey world, posterior, back-projection)", D.HandDetector,
